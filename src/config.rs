@@ -1,0 +1,761 @@
+//! Scene parameters: the documented keys with SI units and defaults, TOML scene files,
+//! `--set key=value` overrides, validation, and the conversion to the engine's reduced units.
+//!
+//! Owns the user-facing names (a contract: scripts rely on them). Does no I/O except reading the
+//! scene file it is given.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::physics::model::{RestitutionLaw, TcScope, TcTangential};
+
+/// Standard gravity, used as the time unit's reference when the scene has no gravity.
+pub const G_STANDARD: f64 = 9.80665;
+
+/// Where the measurement band's heights are measured from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BandReference {
+    /// Above the plate's mean position (default; physics.md §7.4).
+    Mean,
+    /// Above the instantaneous plate.
+    Plate,
+}
+
+/// Every parameter of a scene. SI units unless stated; box sizes in diameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    pub n: usize,
+    pub diameter: f64,
+    pub density: f64,
+    pub frequency: f64,
+    pub gamma: f64,
+    pub restitution: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restitution_wall: Option<f64>,
+    pub restitution_law: RestitutionLaw,
+    pub mu_ball: f64,
+    pub mu_wall: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mu_bottom: Option<f64>,
+    pub beta0: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta0_wall: Option<f64>,
+    pub tc: f64,
+    pub tc_scope: TcScope,
+    pub tc_tangential: TcTangential,
+    pub gravity: f64,
+    pub tilt_deg: f64,
+    pub tilt_azimuth_deg: f64,
+    pub box_width: f64,
+    pub box_gap: f64,
+    pub box_height: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub packing_fraction: Option<f64>,
+    pub seed: u64,
+    pub initial_position: [f64; 3],
+    pub initial_velocity: [f64; 3],
+    pub initial_spin: [f64; 3],
+    pub initial_speed: f64,
+    pub initial_spin_rms: f64,
+    pub cycles: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
+    pub min_recoil_speed: f64,
+    pub max_event_rate: f64,
+    pub plate_root_tol: f64,
+    pub position_correction: bool,
+    pub cell_factor: f64,
+    pub band_lo: f64,
+    pub band_hi: f64,
+    pub band_reference: BandReference,
+    pub phases: u32,
+    pub warmup_cycles: u64,
+}
+
+/// One documented key: name, unit, meaning.
+pub struct KeyDoc {
+    pub key: &'static str,
+    pub unit: &'static str,
+    pub doc: &'static str,
+}
+
+/// The keys, in the order `--print-config` shows them.
+pub const KEYS: &[KeyDoc] = &[
+    KeyDoc {
+        key: "n",
+        unit: "",
+        doc: "number of spheres",
+    },
+    KeyDoc {
+        key: "diameter",
+        unit: "m",
+        doc: "sphere diameter d",
+    },
+    KeyDoc {
+        key: "density",
+        unit: "kg/m^3",
+        doc: "sphere material density",
+    },
+    KeyDoc {
+        key: "frequency",
+        unit: "Hz",
+        doc: "drive frequency f (0: static box)",
+    },
+    KeyDoc {
+        key: "gamma",
+        unit: "",
+        doc: "drive strength Gamma = 4 pi^2 f^2 A / g (0: static box)",
+    },
+    KeyDoc {
+        key: "restitution",
+        unit: "",
+        doc: "minimum normal restitution e of ball-ball contacts, in (0, 1]",
+    },
+    KeyDoc {
+        key: "restitution_wall",
+        unit: "",
+        doc: "e of ball-container contacts (unset: same as restitution)",
+    },
+    KeyDoc {
+        key: "restitution_law",
+        unit: "",
+        doc: "`velocity`: e(v) = max(e, 1-(1-e)(v/sqrt(g d))^(3/4)); `constant`: e",
+    },
+    KeyDoc {
+        key: "mu_ball",
+        unit: "",
+        doc: "ball-ball Coulomb friction",
+    },
+    KeyDoc {
+        key: "mu_wall",
+        unit: "",
+        doc: "ball-container friction (sidewalls, end walls, lid; bottom unless mu_bottom)",
+    },
+    KeyDoc {
+        key: "mu_bottom",
+        unit: "",
+        doc: "ball-bottom friction (unset: same as mu_wall)",
+    },
+    KeyDoc {
+        key: "beta0",
+        unit: "",
+        doc: "maximum tangential restitution, in [-1, 1]",
+    },
+    KeyDoc {
+        key: "beta0_wall",
+        unit: "",
+        doc: "beta0 of ball-container contacts (unset: same as beta0)",
+    },
+    KeyDoc {
+        key: "tc",
+        unit: "s",
+        doc: "TC model contact time (0: TC off)",
+    },
+    KeyDoc {
+        key: "tc_scope",
+        unit: "",
+        doc: "`all` collisions or `pairs` only",
+    },
+    KeyDoc {
+        key: "tc_tangential",
+        unit: "",
+        doc: "TC's tangential part: `smooth` (beta=-1), `rough` (beta=+1), `walton`",
+    },
+    KeyDoc {
+        key: "gravity",
+        unit: "m/s^2",
+        doc: "magnitude of gravity g",
+    },
+    KeyDoc {
+        key: "tilt_deg",
+        unit: "deg",
+        doc: "tilt of gravity from -z",
+    },
+    KeyDoc {
+        key: "tilt_azimuth_deg",
+        unit: "deg",
+        doc: "direction of the tilt in the x-y plane (0: toward +x, 90: +y)",
+    },
+    KeyDoc {
+        key: "box_width",
+        unit: "d",
+        doc: "box width along x (end wall to end wall)",
+    },
+    KeyDoc {
+        key: "box_gap",
+        unit: "d",
+        doc: "sidewall separation along y (>= 1)",
+    },
+    KeyDoc {
+        key: "box_height",
+        unit: "d",
+        doc: "box height along z (bottom to lid)",
+    },
+    KeyDoc {
+        key: "packing_fraction",
+        unit: "",
+        doc: "cooling: volume fraction; sets a cubic box from n",
+    },
+    KeyDoc {
+        key: "seed",
+        unit: "",
+        doc: "random seed (initial state)",
+    },
+    KeyDoc {
+        key: "initial_position",
+        unit: "m",
+        doc: "single-particle scenes: initial centre [x, y, z]",
+    },
+    KeyDoc {
+        key: "initial_velocity",
+        unit: "m/s",
+        doc: "single-particle scenes: initial velocity",
+    },
+    KeyDoc {
+        key: "initial_spin",
+        unit: "rad/s",
+        doc: "single-particle scenes: initial angular velocity",
+    },
+    KeyDoc {
+        key: "initial_speed",
+        unit: "m/s",
+        doc: "many-particle scenes: rms of each initial velocity component",
+    },
+    KeyDoc {
+        key: "initial_spin_rms",
+        unit: "rad/s",
+        doc: "many-particle scenes: rms of each initial spin component",
+    },
+    KeyDoc {
+        key: "cycles",
+        unit: "cycles",
+        doc: "run length in drive cycles (driven scenes)",
+    },
+    KeyDoc {
+        key: "duration",
+        unit: "s",
+        doc: "run length in seconds (overrides cycles)",
+    },
+    KeyDoc {
+        key: "min_recoil_speed",
+        unit: "m/s",
+        doc: "minimum recoil off a wall that pushes the ball back",
+    },
+    KeyDoc {
+        key: "max_event_rate",
+        unit: "1/s",
+        doc: "run-away guard: events per particle per simulated second",
+    },
+    KeyDoc {
+        key: "plate_root_tol",
+        unit: "periods",
+        doc: "time tolerance of the plate root polish",
+    },
+    KeyDoc {
+        key: "position_correction",
+        unit: "",
+        doc: "put a ball exactly onto the wall after each wall collision",
+    },
+    KeyDoc {
+        key: "cell_factor",
+        unit: "d",
+        doc: "minimum cell size of the neighbour grid",
+    },
+    KeyDoc {
+        key: "band_lo",
+        unit: "d",
+        doc: "measurement band: lower height",
+    },
+    KeyDoc {
+        key: "band_hi",
+        unit: "d",
+        doc: "measurement band: upper height",
+    },
+    KeyDoc {
+        key: "band_reference",
+        unit: "",
+        doc: "band heights above the plate's `mean` position or the instantaneous `plate`",
+    },
+    KeyDoc {
+        key: "phases",
+        unit: "",
+        doc: "measurement samples per drive cycle",
+    },
+    KeyDoc {
+        key: "warmup_cycles",
+        unit: "cycles",
+        doc: "cycles before measurements start",
+    },
+];
+
+/// What went wrong with a configuration. Every message names the key and the allowed range.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ConfigError {
+    #[error("unknown scene `{name}`; known scenes: {known}")]
+    UnknownScene { name: String, known: String },
+    #[error("unknown key `{key}`{hint}; `sidewall run SCENE --print-config` lists the keys")]
+    UnknownKey { key: String, hint: String },
+    #[error("`{key}`: {message}")]
+    WrongType { key: String, message: String },
+    #[error("`{key}` = {value}: must be {allowed}")]
+    OutOfRange {
+        key: &'static str,
+        value: String,
+        allowed: String,
+    },
+    #[error("cannot read scene file {path}: {message}")]
+    Read { path: String, message: String },
+    #[error("scene file {path} is not valid TOML: {message}")]
+    Toml { path: String, message: String },
+    #[error("--set `{0}`: expected KEY=VALUE")]
+    SetSyntax(String),
+    #[error("{0}")]
+    DoesNotFit(String),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+fn out_of_range(key: &'static str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+    ConfigError::OutOfRange {
+        key,
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
+}
+
+impl Params {
+    /// Defaults shared by the scenes: the paper's monolayer (van Zon et al. 2004).
+    pub fn paper() -> Params {
+        Params {
+            n: 130,
+            diameter: 1.6e-3,
+            density: 7800.0,
+            frequency: 50.0,
+            gamma: 20.0,
+            restitution: 0.7,
+            restitution_wall: None,
+            restitution_law: RestitutionLaw::Velocity,
+            mu_ball: 0.5,
+            mu_wall: 0.075,
+            mu_bottom: None,
+            beta0: 0.35,
+            beta0_wall: None,
+            tc: 3.7e-4,
+            tc_scope: TcScope::All,
+            tc_tangential: TcTangential::Smooth,
+            gravity: 9.81,
+            tilt_deg: 0.0,
+            tilt_azimuth_deg: 0.0,
+            box_width: 48.0,
+            box_gap: 1.1,
+            box_height: 200.0,
+            packing_fraction: None,
+            seed: 1,
+            initial_position: [0.0384, 0.00088, 0.016],
+            initial_velocity: [0.2, 0.1, 0.0],
+            initial_spin: [0.0, 0.0, 0.0],
+            initial_speed: 0.125,
+            initial_spin_rms: 0.0,
+            cycles: 1000,
+            duration: None,
+            min_recoil_speed: 1e-4 * (9.81f64 * 1.6e-3).sqrt(),
+            max_event_rate: 1e7,
+            plate_root_tol: 1e-13,
+            position_correction: true,
+            cell_factor: 1.0,
+            band_lo: 11.0,
+            band_hi: 12.0,
+            band_reference: BandReference::Mean,
+            phases: 20,
+            warmup_cycles: 100,
+        }
+    }
+
+    /// The resolved parameters as a TOML table.
+    pub fn to_table(&self) -> toml::Table {
+        match toml::Table::try_from(self) {
+            Ok(t) => t,
+            // Params holds only numbers, booleans, strings and arrays: serialisation cannot fail.
+            Err(e) => unreachable!("Params serialises to TOML: {e}"),
+        }
+    }
+
+    /// Apply overrides (from a scene file and `--set`) on top of `self`.
+    pub fn with_overrides(&self, overrides: &toml::Table) -> Result<Params, ConfigError> {
+        let mut table = self.to_table();
+        for (key, value) in overrides {
+            if !KEYS.iter().any(|k| k.key == key) {
+                return Err(ConfigError::UnknownKey {
+                    key: key.clone(),
+                    hint: suggest(key),
+                });
+            }
+            table.insert(key.clone(), value.clone());
+        }
+        // Deserialise key by key first so that a type error names its key.
+        for (key, value) in overrides {
+            let mut probe = self.to_table();
+            probe.insert(key.clone(), value.clone());
+            if let Err(e) = probe.try_into::<Params>() {
+                return Err(ConfigError::WrongType {
+                    key: key.clone(),
+                    message: clean_toml_message(&e.to_string()),
+                });
+            }
+        }
+        table
+            .try_into::<Params>()
+            .map_err(|e| ConfigError::Invalid(clean_toml_message(&e.to_string())))
+    }
+
+    /// The configuration as TOML with units, readable back with `--config`.
+    pub fn to_toml_documented(&self, scene: &str) -> String {
+        let table = self.to_table();
+        let mut out = format!(
+            "# sidewall scene `{scene}`: resolved configuration.\n# SI units; box sizes in sphere \
+             diameters. Feed it back with `sidewall run {scene} --config FILE`.\n\n"
+        );
+        for k in KEYS {
+            let line = match table.get(k.key) {
+                Some(v) => format!("{} = {}", k.key, v),
+                None => format!("# {} (unset)", k.key),
+            };
+            let unit = if k.unit.is_empty() {
+                String::new()
+            } else {
+                format!("[{}] ", k.unit)
+            };
+            let _ = writeln!(out, "{line:<44} # {unit}{}", k.doc);
+        }
+        out
+    }
+}
+
+fn clean_toml_message(msg: &str) -> String {
+    msg.lines()
+        .filter(|l| !l.trim().is_empty())
+        .last()
+        .unwrap_or(msg)
+        .trim()
+        .to_string()
+}
+
+/// A "did you mean" hint for a misspelt key.
+fn suggest(key: &str) -> String {
+    let best = KEYS
+        .iter()
+        .map(|k| (levenshtein(key, k.key), k.key))
+        .min_by_key(|x| x.0);
+    match best {
+        Some((d, k)) if d <= 3 => format!(" (did you mean `{k}`?)"),
+        _ => String::new(),
+    }
+}
+
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur.push(sub.min(prev[j + 1] + 1).min(cur[j] + 1));
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// Read a TOML scene file into a table of overrides.
+pub fn read_scene_file(path: &Path) -> Result<toml::Table, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    text.parse::<toml::Table>().map_err(|e| ConfigError::Toml {
+        path: path.display().to_string(),
+        message: clean_toml_message(&e.to_string()),
+    })
+}
+
+/// Parse `KEY=VALUE` (VALUE in TOML syntax; a bare word is taken as a string).
+pub fn parse_set(arg: &str) -> Result<(String, toml::Value), ConfigError> {
+    let (key, value) = arg
+        .split_once('=')
+        .ok_or_else(|| ConfigError::SetSyntax(arg.to_string()))?;
+    let key = key.trim();
+    let value = value.trim();
+    if key.is_empty() || value.is_empty() {
+        return Err(ConfigError::SetSyntax(arg.to_string()));
+    }
+    let parsed = format!("v = {value}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    Ok((key.to_string(), parsed))
+}
+
+/// Checks shared by every scene; scene-specific checks live with the scenes.
+pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
+    let finite_pos = |key: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(out_of_range(key, v, "a finite number > 0"))
+        }
+    };
+    let finite_nonneg = |key: &'static str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(out_of_range(key, v, "a finite number >= 0"))
+        }
+    };
+    let restitution = |key: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 && v <= 1.0 {
+            Ok(())
+        } else {
+            Err(out_of_range(key, v, "in (0, 1]"))
+        }
+    };
+    let beta = |key: &'static str, v: f64| {
+        if v.is_finite() && (-1.0..=1.0).contains(&v) {
+            Ok(())
+        } else {
+            Err(out_of_range(key, v, "in [-1, 1]"))
+        }
+    };
+    if p.n == 0 {
+        return Err(out_of_range("n", p.n, "at least 1"));
+    }
+    finite_pos("diameter", p.diameter)?;
+    finite_pos("density", p.density)?;
+    finite_nonneg("frequency", p.frequency)?;
+    finite_nonneg("gamma", p.gamma)?;
+    restitution("restitution", p.restitution)?;
+    if let Some(e) = p.restitution_wall {
+        restitution("restitution_wall", e)?;
+    }
+    finite_nonneg("mu_ball", p.mu_ball)?;
+    finite_nonneg("mu_wall", p.mu_wall)?;
+    if let Some(m) = p.mu_bottom {
+        finite_nonneg("mu_bottom", m)?;
+    }
+    beta("beta0", p.beta0)?;
+    if let Some(b) = p.beta0_wall {
+        beta("beta0_wall", b)?;
+    }
+    finite_nonneg("tc", p.tc)?;
+    finite_nonneg("gravity", p.gravity)?;
+    if !(p.tilt_deg.is_finite() && (0.0..90.0).contains(&p.tilt_deg)) {
+        return Err(out_of_range("tilt_deg", p.tilt_deg, "in [0, 90)"));
+    }
+    if !p.tilt_azimuth_deg.is_finite() {
+        return Err(out_of_range(
+            "tilt_azimuth_deg",
+            p.tilt_azimuth_deg,
+            "a finite angle",
+        ));
+    }
+    if !(p.box_width.is_finite() && p.box_width >= 1.0) {
+        return Err(out_of_range(
+            "box_width",
+            p.box_width,
+            "a finite number >= 1 (diameters)",
+        ));
+    }
+    if !(p.box_gap.is_finite() && p.box_gap >= 1.0) {
+        return Err(out_of_range(
+            "box_gap",
+            p.box_gap,
+            "a finite number >= 1 (diameters): the spheres must fit",
+        ));
+    }
+    if !(p.box_height.is_finite() && p.box_height >= 1.0) {
+        return Err(out_of_range(
+            "box_height",
+            p.box_height,
+            "a finite number >= 1 (diameters)",
+        ));
+    }
+    if let Some(phi) = p.packing_fraction {
+        if !(phi.is_finite() && phi > 0.0 && phi <= 0.5) {
+            return Err(out_of_range("packing_fraction", phi, "in (0, 0.5]"));
+        }
+    }
+    for (key, v) in [
+        ("initial_position", p.initial_position),
+        ("initial_velocity", p.initial_velocity),
+        ("initial_spin", p.initial_spin),
+    ] {
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(out_of_range(key, format!("{v:?}"), "three finite numbers"));
+        }
+    }
+    finite_nonneg("initial_speed", p.initial_speed)?;
+    finite_nonneg("initial_spin_rms", p.initial_spin_rms)?;
+    if p.cycles == 0 {
+        return Err(out_of_range("cycles", p.cycles, "at least 1"));
+    }
+    if let Some(d) = p.duration {
+        finite_pos("duration", d)?;
+    }
+    finite_nonneg("min_recoil_speed", p.min_recoil_speed)?;
+    finite_pos("max_event_rate", p.max_event_rate)?;
+    if !(p.plate_root_tol.is_finite() && p.plate_root_tol > 0.0 && p.plate_root_tol <= 1e-3) {
+        return Err(out_of_range(
+            "plate_root_tol",
+            p.plate_root_tol,
+            "in (0, 1e-3] drive periods",
+        ));
+    }
+    if !(p.cell_factor.is_finite() && p.cell_factor >= 1.0) {
+        return Err(out_of_range(
+            "cell_factor",
+            p.cell_factor,
+            "a finite number >= 1",
+        ));
+    }
+    if !(p.band_lo.is_finite() && p.band_hi.is_finite() && p.band_lo < p.band_hi) {
+        return Err(out_of_range(
+            "band_lo",
+            p.band_lo,
+            &format!("finite and below band_hi = {}", p.band_hi),
+        ));
+    }
+    if p.phases == 0 {
+        return Err(out_of_range("phases", p.phases, "at least 1"));
+    }
+    // The drive needs gravity to define Gamma, and the velocity law needs it for sqrt(g d).
+    if p.gamma > 0.0 && p.frequency > 0.0 && p.gravity <= 0.0 {
+        return Err(out_of_range(
+            "gravity",
+            p.gravity,
+            "> 0 when the box is driven (gamma > 0)",
+        ));
+    }
+    if p.gamma > 0.0 && p.frequency == 0.0 {
+        return Err(out_of_range("frequency", p.frequency, "> 0 when gamma > 0"));
+    }
+    if p.restitution_law == RestitutionLaw::Velocity && p.gravity <= 0.0 {
+        return Err(out_of_range(
+            "restitution_law",
+            "\"velocity\"",
+            "`constant` when gravity = 0 (the velocity law's scale is sqrt(g d))",
+        ));
+    }
+    Ok(())
+}
+
+/// Unit conversion between SI and the engine's reduced units (length d, mass m, time sqrt(d/g)).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Units {
+    /// Length unit, m (the diameter).
+    pub length: f64,
+    /// Time unit, s.
+    pub time: f64,
+    /// Mass unit, kg (one sphere).
+    pub mass: f64,
+}
+
+impl Units {
+    pub fn new(p: &Params) -> Units {
+        let g = if p.gravity > 0.0 {
+            p.gravity
+        } else {
+            G_STANDARD
+        };
+        let mass = p.density * std::f64::consts::PI * p.diameter.powi(3) / 6.0;
+        Units {
+            length: p.diameter,
+            time: (p.diameter / g).sqrt(),
+            mass,
+        }
+    }
+    pub fn velocity(&self) -> f64 {
+        self.length / self.time
+    }
+    pub fn energy(&self) -> f64 {
+        self.mass * self.velocity() * self.velocity()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_is_documented_and_round_trips() {
+        let p = Params {
+            restitution_wall: Some(1.0),
+            mu_bottom: Some(0.1),
+            beta0_wall: Some(0.2),
+            packing_fraction: Some(0.1),
+            duration: Some(2.0),
+            ..Params::paper()
+        };
+        let t = p.to_table();
+        for key in t.keys() {
+            assert!(KEYS.iter().any(|k| k.key == key), "undocumented key {key}");
+        }
+        assert_eq!(t.len(), KEYS.len(), "documented keys that Params lacks");
+        let text = p.to_toml_documented("monolayer");
+        let back: Params = text.parse::<toml::Table>().unwrap().try_into().unwrap();
+        assert_eq!(back, p);
+    }
+
+    #[test]
+    fn overrides_and_errors() {
+        let p = Params::paper();
+        let mut o = toml::Table::new();
+        let (k, v) = parse_set("mu_wall=0.2").unwrap();
+        o.insert(k, v);
+        let (k, v) = parse_set("restitution_law=constant").unwrap();
+        o.insert(k, v);
+        let (k, v) = parse_set("diameter=2").unwrap();
+        o.insert(k, v);
+        let q = p.with_overrides(&o).unwrap();
+        assert_eq!(q.mu_wall, 0.2);
+        assert_eq!(q.restitution_law, RestitutionLaw::Constant);
+        assert_eq!(q.diameter, 2.0);
+
+        let mut bad = toml::Table::new();
+        bad.insert("mu_wal".into(), toml::Value::Float(0.1));
+        let e = p.with_overrides(&bad).unwrap_err();
+        assert!(e.to_string().contains("did you mean `mu_wall`"), "{e}");
+
+        let mut bad = toml::Table::new();
+        bad.insert("n".into(), toml::Value::String("many".into()));
+        let e = p.with_overrides(&bad).unwrap_err();
+        assert!(
+            matches!(&e, ConfigError::WrongType { key, .. } if key == "n"),
+            "{e}"
+        );
+        assert!(parse_set("novalue").is_err());
+    }
+
+    #[test]
+    fn validation_names_the_key() {
+        let bad = |f: fn(&mut Params), key: &str| {
+            let mut p = Params::paper();
+            f(&mut p);
+            let e = validate_common(&p).unwrap_err().to_string();
+            assert!(e.contains(key), "{e} should name {key}");
+        };
+        bad(|p| p.restitution = 1.5, "restitution");
+        bad(|p| p.restitution = 0.0, "restitution");
+        bad(|p| p.beta0 = -2.0, "beta0");
+        bad(|p| p.mu_wall = -0.1, "mu_wall");
+        bad(|p| p.diameter = f64::NAN, "diameter");
+        bad(|p| p.box_gap = 0.9, "box_gap");
+        bad(|p| p.gamma = -1.0, "gamma");
+        bad(|p| p.cycles = 0, "cycles");
+        bad(|p| p.gravity = f64::INFINITY, "gravity");
+        assert!(validate_common(&Params::paper()).is_ok());
+    }
+}

@@ -1,0 +1,886 @@
+//! The event-driven engine: particle state with lazy per-particle times, the event loop, the
+//! clock that is rebased every period, the energy ledger and the run-away guard
+//! (physics.md §3.7-3.8, §4).
+//!
+//! Owns the simulation state and its evolution. Does no I/O: collisions leave through a
+//! [`Sink`], snapshots are copied out on request, and errors are returned, never printed.
+//!
+//! Scheduling: each particle has at most one live event in the queue, the earliest of its next
+//! wall contact (cached until its trajectory changes), its next cell crossing and its pair
+//! contacts with balls in the neighbouring cells. An event is valid while the particle's
+//! prediction epoch and, for pairs, the partner's collision count are unchanged. When a partner
+//! has collided meanwhile the particle is simply predicted again.
+
+pub mod grid;
+pub mod queue;
+pub mod sink;
+pub mod world;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::physics::collision::{self, Body, Outcome};
+use crate::physics::model::resolve;
+use crate::predict::plate::{Oscillator, Side};
+use crate::predict::{interval_exit, pair_time, quadratic_gap_time};
+use grid::Grid;
+use queue::{EventKind, EventQueue};
+pub use sink::{CollisionRecord, SimTime, Sink};
+pub use world::{CollisionKind, Container, WallId, Walls, World};
+
+/// A particle's stored state; position and velocity are those at its own time `t`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Particle {
+    pub r: DVec3,
+    pub v: DVec3,
+    /// Angular velocity.
+    pub w: DVec3,
+    /// The particle's own time (lazy update).
+    pub t: f64,
+    /// Time of its last collision of any kind (TC model).
+    pub t_coll: f64,
+    /// Collision count, for event invalidation.
+    pub count: u32,
+    epoch: u32,
+    cell: [i32; 3],
+    /// Set right after a wall collision that put it exactly onto that wall.
+    touching: Option<WallId>,
+    /// Cached next wall contact (absolute time within the clock, wall).
+    own: Option<(f64, WallId)>,
+    /// Cached next cell crossing (time, axis, direction).
+    cross: Option<(f64, u8, i8)>,
+    /// Events since the last run-away check.
+    recent: u32,
+}
+
+/// A copy of one particle's state at a common time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParticleState {
+    pub r: DVec3,
+    pub v: DVec3,
+    pub w: DVec3,
+}
+
+/// Counters and extremes of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stats {
+    /// Collisions per kind, indexed by [`CollisionKind::index`].
+    pub collisions: [u64; 5],
+    pub cell_crossings: u64,
+    pub tc_elastic: u64,
+    /// Wall collisions whose recoil was raised to the minimum recoil speed.
+    pub floor_recoils: u64,
+    /// Predicted contacts that were not approaching when processed (zero impulse).
+    pub grazing: u64,
+    /// Particles predicted again because a partner collided first.
+    pub repredictions: u64,
+    /// Most negative surface gap seen (0 if none was negative).
+    pub min_gap: f64,
+    /// Largest position correction applied at a wall.
+    pub max_correction: f64,
+    /// Particles found outside the container.
+    pub escapes: u64,
+}
+
+impl Stats {
+    pub fn total_collisions(&self) -> u64 {
+        self.collisions.iter().sum()
+    }
+    pub fn count(&self, k: CollisionKind) -> u64 {
+        self.collisions[k.index()]
+    }
+}
+
+/// The energy ledger (physics.md §1.5, §5.8): E(t) = E(0) + wall work + collisional changes +
+/// energy of position corrections.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ledger {
+    pub initial: f64,
+    pub wall_work: f64,
+    pub collisional: f64,
+    pub corrections: f64,
+    pub max_rel_error: f64,
+    pub last_rel_error: f64,
+}
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SimError {
+    #[error("invalid initial state: {0}")]
+    InitialState(String),
+    #[error(
+        "run-away event rate at t = {time:.6} (reduced): {rate:.3e} events per particle per unit \
+         time exceeds the bound {bound:.3e}; busiest particles (id, events, position): {busiest}"
+    )]
+    RunAway {
+        time: f64,
+        rate: f64,
+        bound: f64,
+        busiest: String,
+    },
+    #[error(
+        "particle {particle} left the container at t = {time:.6} (reduced), position {position}"
+    )]
+    Escape {
+        particle: u32,
+        time: f64,
+        position: DVec3,
+    },
+    #[error("particle {particle} has a non-finite state at t = {time:.6} (reduced)")]
+    NonFinite { particle: u32, time: f64 },
+}
+
+/// Events between run-away checks.
+const CHECK_EVERY: u64 = 1 << 14;
+/// How far outside the container a centre may be before it counts as an escape.
+const ESCAPE_TOL: f64 = 1e-6;
+
+/// The simulation.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    world: World,
+    osc: Option<Oscillator>,
+    particles: Vec<Particle>,
+    grid: Option<Grid>,
+    queue: EventQueue,
+    now: f64,
+    cycle: u64,
+    stats: Stats,
+    ledger: Ledger,
+    processed: u64,
+    check_at: u64,
+    check_time: SimTime,
+}
+
+impl Simulation {
+    /// A simulation of `world` with particles in the given initial states (at time 0).
+    pub fn new(world: World, initial: &[ParticleState]) -> Result<Simulation, SimError> {
+        let c = world.container;
+        let osc = if c.driven() {
+            Some(Oscillator {
+                amp: c.amp,
+                omega: c.omega,
+                g: -world.gravity.z,
+                tol: world.root_tol,
+            })
+        } else {
+            None
+        };
+        let particles = initial
+            .iter()
+            .map(|s| Particle {
+                r: s.r,
+                v: s.v,
+                w: s.w,
+                t: 0.0,
+                t_coll: f64::NEG_INFINITY,
+                count: 0,
+                epoch: 0,
+                cell: [0; 3],
+                touching: None,
+                own: None,
+                cross: None,
+                recent: 0,
+            })
+            .collect();
+        let grid = if world.pairs && initial.len() > 1 {
+            let lo = DVec3::new(0.0, 0.0, -c.amp);
+            let hi = DVec3::new(c.width, c.gap, c.height + c.amp);
+            Some(Grid::new(
+                lo,
+                hi,
+                world.cell_factor * 2.0 * world.radius,
+                initial.len(),
+            ))
+        } else {
+            None
+        };
+        let mut sim = Simulation {
+            world,
+            osc,
+            particles,
+            grid,
+            queue: EventQueue::default(),
+            now: 0.0,
+            cycle: 0,
+            stats: Stats {
+                collisions: [0; 5],
+                cell_crossings: 0,
+                tc_elastic: 0,
+                floor_recoils: 0,
+                grazing: 0,
+                repredictions: 0,
+                min_gap: 0.0,
+                max_correction: 0.0,
+                escapes: 0,
+            },
+            ledger: Ledger {
+                initial: 0.0,
+                wall_work: 0.0,
+                collisional: 0.0,
+                corrections: 0.0,
+                max_rel_error: 0.0,
+                last_rel_error: 0.0,
+            },
+            processed: 0,
+            check_at: CHECK_EVERY,
+            check_time: SimTime::ZERO,
+        };
+        sim.validate_initial()?;
+        sim.ledger.initial = sim.energy().0;
+        for i in 0..sim.particles.len() {
+            if let Some(g) = &mut sim.grid {
+                let cell = g.cell_of(sim.particles[i].r).ok_or_else(|| {
+                    SimError::InitialState(format!(
+                        "particle {i} at {} is outside the box",
+                        sim.particles[i].r
+                    ))
+                })?;
+                g.insert(i as u32, cell);
+                sim.particles[i].cell = cell;
+            }
+            sim.refresh_own(i);
+            sim.refresh_cross(i);
+        }
+        for i in 0..sim.particles.len() {
+            sim.predict(i);
+        }
+        Ok(sim)
+    }
+
+    fn validate_initial(&self) -> Result<(), SimError> {
+        let r = self.world.radius;
+        for (i, p) in self.particles.iter().enumerate() {
+            if !(p.r.is_finite() && p.v.is_finite() && p.w.is_finite()) {
+                return Err(SimError::InitialState(format!(
+                    "particle {i} has a non-finite position, velocity or spin"
+                )));
+            }
+            if let Some((w, gap)) = self.worst_wall_gap(p.r, 0.0) {
+                if gap < -1e-12 {
+                    return Err(SimError::InitialState(format!(
+                        "particle {i} at {} overlaps the {:?} wall by {:.3e} d",
+                        p.r, w, -gap
+                    )));
+                }
+            }
+        }
+        // Pair overlaps: O(N^2) once, fine for the sizes the scenes build (their generators
+        // already avoid overlaps; this catches explicit positions).
+        if self.world.pairs && self.particles.len() <= 20_000 {
+            let n = self.particles.len();
+            let d2 = (2.0 * r) * (2.0 * r) * (1.0 - 1e-12);
+            for i in 0..n {
+                for j in i + 1..n {
+                    if (self.particles[i].r - self.particles[j].r).length_squared() < d2 {
+                        return Err(SimError::InitialState(format!(
+                            "particles {i} and {j} overlap"
+                        )));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    // ----- accessors -----
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+    pub fn ledger(&self) -> &Ledger {
+        &self.ledger
+    }
+    pub fn len(&self) -> usize {
+        self.particles.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.particles.is_empty()
+    }
+    /// The current time.
+    pub fn time(&self) -> SimTime {
+        SimTime {
+            cycle: self.cycle,
+            tau: self.now,
+        }
+    }
+    pub fn queue_len(&self) -> usize {
+        self.queue.len()
+    }
+    /// Phase of the drive at clock time `t` (within the current period).
+    #[inline]
+    fn phase(&self, t: f64) -> f64 {
+        self.world.container.omega * t
+    }
+
+    /// State of particle `i` at the current time (a copy; the stored state stays lazy).
+    pub fn state(&self, i: usize) -> ParticleState {
+        let p = &self.particles[i];
+        let (r, v) = self.flight(p, self.now);
+        ParticleState { r, v, w: p.w }
+    }
+
+    /// States of all particles at the current time.
+    pub fn snapshot(&self, out: &mut Vec<ParticleState>) {
+        out.clear();
+        out.extend((0..self.particles.len()).map(|i| self.state(i)));
+    }
+
+    #[inline]
+    fn flight(&self, p: &Particle, t: f64) -> (DVec3, DVec3) {
+        let s = t - p.t;
+        let g = self.world.gravity;
+        (p.r + p.v * s + 0.5 * g * s * s, p.v + g * s)
+    }
+
+    /// Move particle `i`'s stored state to time `t`.
+    #[inline]
+    fn stream(&mut self, i: usize, t: f64) {
+        let p = self.particles[i];
+        if p.t != t {
+            let (r, v) = self.flight(&p, t);
+            let q = &mut self.particles[i];
+            q.r = r;
+            q.v = v;
+            q.t = t;
+            q.touching = None;
+        }
+    }
+
+    /// Total energy (translation + rotation + potential) at the current time, and its scale
+    /// (sum of absolute values) for relative errors.
+    pub fn energy(&self) -> (f64, f64) {
+        let rad = self.world.radius;
+        let g = self.world.gravity;
+        let (mut e, mut scale) = (0.0, 0.0);
+        for i in 0..self.particles.len() {
+            let s = self.state(i);
+            let k = collision::kinetic_energy(s.v, s.w, rad);
+            let pe = -g.dot(s.r);
+            e += k + pe;
+            scale += k + pe.abs();
+        }
+        (e, scale)
+    }
+
+    // ----- geometry -----
+
+    /// Signed gap between a sphere at `r` and wall `w` at clock time `t`.
+    fn wall_gap(&self, w: WallId, r: DVec3, t: f64) -> f64 {
+        let c = &self.world.container;
+        let rad = self.world.radius;
+        match w {
+            WallId::EndLeft => r.x - rad,
+            WallId::EndRight => c.width - rad - r.x,
+            WallId::SideFront => r.y - rad,
+            WallId::SideBack => c.gap - rad - r.y,
+            WallId::Bottom => r.z - rad - c.z_box(self.phase(t)),
+            WallId::Lid => c.height + c.z_box(self.phase(t)) - rad - r.z,
+        }
+    }
+
+    /// The most negative gap to any existing wall.
+    fn worst_wall_gap(&self, r: DVec3, t: f64) -> Option<(WallId, f64)> {
+        WallId::ALL
+            .into_iter()
+            .filter(|w| self.world.container.walls.has(*w))
+            .map(|w| (w, self.wall_gap(w, r, t)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    // ----- prediction -----
+
+    /// Recompute the cached next wall contact of particle `i` from its stored state.
+    fn refresh_own(&mut self, i: usize) {
+        let p = self.particles[i];
+        let c = self.world.container;
+        let g = self.world.gravity;
+        let rad = self.world.radius;
+        let mut best: Option<(f64, WallId)> = None;
+        let mut consider = |s: Option<f64>, w: WallId| {
+            if let Some(s) = s {
+                if best.is_none_or(|(b, _)| s < b) {
+                    best = Some((s, w));
+                }
+            }
+        };
+        if c.walls.ends {
+            consider(quadratic_gap_time(p.r.x - rad, p.v.x, g.x), WallId::EndLeft);
+            consider(
+                quadratic_gap_time(c.width - rad - p.r.x, -p.v.x, -g.x),
+                WallId::EndRight,
+            );
+        }
+        if c.walls.sides {
+            consider(
+                quadratic_gap_time(p.r.y - rad, p.v.y, g.y),
+                WallId::SideFront,
+            );
+            consider(
+                quadratic_gap_time(c.gap - rad - p.r.y, -p.v.y, -g.y),
+                WallId::SideBack,
+            );
+        }
+        let phase = self.phase(p.t);
+        match &self.osc {
+            Some(osc) => {
+                let touching = p.touching == Some(WallId::Bottom);
+                consider(
+                    osc.first_contact(Side::Plate, rad, p.r.z, p.v.z, phase, touching),
+                    WallId::Bottom,
+                );
+                if c.walls.lid {
+                    let touching = p.touching == Some(WallId::Lid);
+                    consider(
+                        osc.first_contact(Side::Lid, c.height - rad, p.r.z, p.v.z, phase, touching),
+                        WallId::Lid,
+                    );
+                }
+            }
+            None => {
+                consider(quadratic_gap_time(p.r.z - rad, p.v.z, g.z), WallId::Bottom);
+                if c.walls.lid {
+                    consider(
+                        quadratic_gap_time(c.height - rad - p.r.z, -p.v.z, -g.z),
+                        WallId::Lid,
+                    );
+                }
+            }
+        }
+        self.particles[i].own = best.map(|(s, w)| (p.t + s, w));
+    }
+
+    /// Recompute the cached next cell crossing of particle `i`, from its state now.
+    fn refresh_cross(&mut self, i: usize) {
+        let Some(grid) = &self.grid else { return };
+        let p = &self.particles[i];
+        let (r, v) = self.flight(p, self.now);
+        let g = self.world.gravity;
+        let mut best: Option<(f64, u8, i8)> = None;
+        for axis in 0..3 {
+            if grid.n[axis] < 2 {
+                continue;
+            }
+            let (lo, hi) = grid.bounds(p.cell, axis);
+            if let Some((s, dir)) = interval_exit(r[axis], v[axis], g[axis], lo, hi) {
+                if best.is_none_or(|(b, _, _)| s < b) {
+                    best = Some((s, axis as u8, dir));
+                }
+            }
+        }
+        let now = self.now;
+        self.particles[i].cross = best.map(|(s, a, d)| (now + s, a, d));
+    }
+
+    /// Push particle `i`'s earliest event (pairs in the neighbourhood, wall, cell crossing).
+    fn predict(&mut self, i: usize) {
+        let p = self.particles[i];
+        let mut best_t = f64::INFINITY;
+        let mut best = None;
+        if let Some((t, w)) = p.own {
+            best_t = t;
+            best = Some(EventKind::Wall(w));
+        }
+        if let Some((t, axis, dir)) = p.cross {
+            if t < best_t {
+                best_t = t;
+                best = Some(EventKind::Cell { axis, dir });
+            }
+        }
+        if let Some(grid) = &self.grid {
+            let now = self.now;
+            let (ri, vi) = self.flight(&p, now);
+            let sigma = 2.0 * self.world.radius;
+            grid.for_neighbours(p.cell, |j| {
+                if j as usize == i {
+                    return;
+                }
+                let q = &self.particles[j as usize];
+                let (rj, vj) = self.flight(q, now);
+                if let Some(s) = pair_time(ri - rj, vi - vj, sigma) {
+                    let t = now + s;
+                    if t < best_t {
+                        best_t = t;
+                        best = Some(EventKind::Pair {
+                            j,
+                            count_j: q.count,
+                        });
+                    }
+                }
+            });
+        }
+        let q = &mut self.particles[i];
+        q.epoch = q.epoch.wrapping_add(1);
+        if let Some(kind) = best {
+            self.queue.push(best_t, i as u32, q.epoch, kind);
+        }
+    }
+
+    // ----- the event loop -----
+
+    /// Process every event up to `target` and set the clock to it. Rebases the clock at each
+    /// period boundary on the way.
+    pub fn advance<S: Sink + ?Sized>(
+        &mut self,
+        target: SimTime,
+        sink: &mut S,
+    ) -> Result<(), SimError> {
+        while self.cycle < target.cycle {
+            self.advance_within(self.world.period, sink)?;
+            self.rebase();
+        }
+        self.advance_within(target.tau.max(self.now), sink)
+    }
+
+    /// Shift the clock back by one period (physics.md §4.6).
+    fn rebase(&mut self) {
+        let dt = self.world.period;
+        self.now -= dt;
+        for p in &mut self.particles {
+            p.t -= dt;
+            p.t_coll -= dt;
+            if let Some(o) = &mut p.own {
+                o.0 -= dt;
+            }
+            if let Some(c) = &mut p.cross {
+                c.0 -= dt;
+            }
+        }
+        self.queue.shift(dt);
+        self.cycle += 1;
+        // Stale events pile up when many predictions are invalidated; drop them now and then.
+        if self.queue.len() > 8 * self.particles.len() + 64 {
+            let parts = &self.particles;
+            self.queue.retain(|e| parts[e.i as usize].epoch == e.epoch);
+        }
+    }
+
+    fn advance_within<S: Sink + ?Sized>(
+        &mut self,
+        t_end: f64,
+        sink: &mut S,
+    ) -> Result<(), SimError> {
+        while let Some(t) = self.queue.peek_time() {
+            if t > t_end {
+                break;
+            }
+            let Some(ev) = self.queue.pop() else { break };
+            let i = ev.i as usize;
+            if self.particles[i].epoch != ev.epoch {
+                continue;
+            }
+            debug_assert!(
+                ev.time >= self.now - 1e-9,
+                "event in the past: {} < {}",
+                ev.time,
+                self.now
+            );
+            self.now = ev.time.max(self.now);
+            match ev.kind {
+                EventKind::Pair { j, count_j } => {
+                    if self.particles[j as usize].count != count_j {
+                        self.stats.repredictions += 1;
+                        self.predict(i);
+                        continue;
+                    }
+                    self.pair_collision(i, j as usize, sink)?;
+                }
+                EventKind::Wall(w) => self.wall_collision(i, w, sink)?,
+                EventKind::Cell { axis, dir } => self.cell_crossing(i, axis as usize, dir)?,
+            }
+            self.processed += 1;
+            self.particles[i].recent += 1;
+            if self.processed >= self.check_at {
+                self.check_rate()?;
+            }
+        }
+        self.now = t_end;
+        Ok(())
+    }
+
+    fn check_rate(&mut self) -> Result<(), SimError> {
+        let period = self.world.period;
+        let dt = self.time().absolute(period) - self.check_time.absolute(period);
+        let events = self.processed - (self.check_at - CHECK_EVERY);
+        let rate = events as f64 / (self.particles.len() as f64 * dt);
+        if rate > self.world.max_event_rate {
+            let mut busy: Vec<(usize, u32)> = self
+                .particles
+                .iter()
+                .map(|p| p.recent)
+                .enumerate()
+                .collect();
+            busy.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+            let busiest = busy
+                .iter()
+                .take(3)
+                .map(|&(i, n)| format!("({i}, {n}, {:.6})", self.state(i).r))
+                .collect::<Vec<_>>()
+                .join(", ");
+            return Err(SimError::RunAway {
+                time: self.time().absolute(period),
+                rate,
+                bound: self.world.max_event_rate,
+                busiest,
+            });
+        }
+        for p in &mut self.particles {
+            p.recent = 0;
+        }
+        self.check_time = self.time();
+        self.check_at = self.processed + CHECK_EVERY;
+        Ok(())
+    }
+
+    fn pair_collision<S: Sink + ?Sized>(
+        &mut self,
+        i: usize,
+        j: usize,
+        sink: &mut S,
+    ) -> Result<(), SimError> {
+        let t = self.now;
+        self.stream(i, t);
+        self.stream(j, t);
+        let rad = self.world.radius;
+        let (pi, pj) = (self.particles[i], self.particles[j]);
+        let dr = pi.r - pj.r;
+        let dist = dr.length();
+        self.stats.min_gap = self.stats.min_gap.min(dist - 2.0 * rad);
+        let n = dr / dist;
+        let tc = self.world.tc.triggered(true, t, pi.t_coll.max(pj.t_coll));
+        let material = self.world.ball;
+        let (e_fixed, tangential) = resolve(&material, &self.world.tc, tc);
+        let mut a = Body { v: pi.v, w: pi.w };
+        let mut b = Body { v: pj.v, w: pj.w };
+        let law = material.restitution;
+        let out = collision::collide_pair(
+            &mut a,
+            &mut b,
+            n,
+            rad,
+            |vn| e_fixed.unwrap_or_else(|| law.e(vn)),
+            tangential,
+        );
+        match out {
+            Some(o) => {
+                if !(a.v.is_finite() && b.v.is_finite() && a.w.is_finite() && b.w.is_finite()) {
+                    return Err(SimError::NonFinite {
+                        particle: i as u32,
+                        time: self.time().absolute(self.world.period),
+                    });
+                }
+                self.ledger.collisional += o.d_energy;
+                self.stats.collisions[CollisionKind::BallBall.index()] += 1;
+                if tc {
+                    self.stats.tc_elastic += 1;
+                }
+                for (k, body) in [(i, a), (j, b)] {
+                    let p = &mut self.particles[k];
+                    p.v = body.v;
+                    p.w = body.w;
+                    p.t_coll = t;
+                    p.count = p.count.wrapping_add(1);
+                }
+                sink.collision(&CollisionRecord {
+                    time: self.time(),
+                    kind: CollisionKind::BallBall,
+                    i: i as u32,
+                    j: Some(j as u32),
+                    wall: None,
+                    point: pj.r + n * rad,
+                    vn: o.vn,
+                    e: o.e,
+                    beta: o.beta,
+                    tc,
+                    v_i: a.v,
+                    w_i: a.w,
+                });
+                for k in [i, j] {
+                    self.refresh_own(k);
+                    self.refresh_cross(k);
+                }
+                self.predict(i);
+                self.predict(j);
+            }
+            None => {
+                self.stats.grazing += 1;
+                self.predict(i);
+            }
+        }
+        Ok(())
+    }
+
+    fn wall_collision<S: Sink + ?Sized>(
+        &mut self,
+        i: usize,
+        w: WallId,
+        sink: &mut S,
+    ) -> Result<(), SimError> {
+        let t = self.now;
+        self.stream(i, t);
+        let world = &self.world;
+        let c = world.container;
+        let rad = world.radius;
+        let n = w.normal();
+        let phase = self.phase(t);
+        let gap = self.wall_gap(w, self.particles[i].r, t);
+        self.stats.min_gap = self.stats.min_gap.min(gap);
+        let p = self.particles[i];
+        let mut r = p.r;
+        if world.position_correction {
+            r -= gap * n;
+            self.stats.max_correction = self.stats.max_correction.max(gap.abs());
+            self.ledger.corrections += gap * world.gravity.dot(n);
+        }
+        let wall_v = DVec3::new(0.0, 0.0, c.v_box(phase));
+        let wall_a = DVec3::new(0.0, 0.0, c.a_box(phase));
+        // The wall pushes the ball back if the gap's acceleration is negative.
+        let pushing = n.dot(world.gravity - wall_a) < 0.0;
+        let tc = world.tc.triggered(false, t, p.t_coll);
+        let material = if w == WallId::Bottom {
+            world.bottom
+        } else {
+            world.wall
+        };
+        let (e_fixed, tangential) = resolve(&material, &world.tc, tc);
+        let law = material.restitution;
+        let v_floor = world.v_floor;
+        let mut floored = false;
+        let e_of = |vn: f64| {
+            let e = e_fixed.unwrap_or_else(|| law.e(vn));
+            if pushing && e * vn < v_floor {
+                floored = true;
+                v_floor / vn
+            } else {
+                e
+            }
+        };
+        let mut a = Body { v: p.v, w: p.w };
+        let out: Option<Outcome> =
+            collision::collide_wall(&mut a, n, wall_v, rad, e_of, tangential);
+        let q = &mut self.particles[i];
+        q.r = r;
+        match out {
+            Some(o) => {
+                if !(a.v.is_finite() && a.w.is_finite()) {
+                    return Err(SimError::NonFinite {
+                        particle: i as u32,
+                        time: self.time().absolute(self.world.period),
+                    });
+                }
+                self.ledger.collisional += o.d_energy;
+                self.ledger.wall_work += wall_v.dot(a.v - p.v);
+                let kind = w.kind();
+                self.stats.collisions[kind.index()] += 1;
+                if tc {
+                    self.stats.tc_elastic += 1;
+                }
+                if floored {
+                    self.stats.floor_recoils += 1;
+                }
+                q.v = a.v;
+                q.w = a.w;
+                q.t_coll = t;
+                q.count = q.count.wrapping_add(1);
+                q.touching = if self.world.position_correction {
+                    Some(w)
+                } else {
+                    None
+                };
+                sink.collision(&CollisionRecord {
+                    time: self.time(),
+                    kind,
+                    i: i as u32,
+                    j: None,
+                    wall: Some(w),
+                    point: r - rad * n,
+                    vn: o.vn,
+                    e: o.e,
+                    beta: o.beta,
+                    tc,
+                    v_i: a.v,
+                    w_i: a.w,
+                });
+            }
+            None => {
+                self.stats.grazing += 1;
+                q.touching = None;
+            }
+        }
+        self.refresh_own(i);
+        self.refresh_cross(i);
+        self.predict(i);
+        Ok(())
+    }
+
+    fn cell_crossing(&mut self, i: usize, axis: usize, dir: i8) -> Result<(), SimError> {
+        let Some(grid) = &mut self.grid else {
+            return Ok(());
+        };
+        let old = self.particles[i].cell;
+        let mut new = old;
+        new[axis] += dir as i32;
+        if !grid.contains(new) {
+            self.stats.escapes += 1;
+            let r = self.state(i).r;
+            return Err(SimError::Escape {
+                particle: i as u32,
+                time: self.time().absolute(self.world.period),
+                position: r,
+            });
+        }
+        grid.remove(i as u32, old);
+        grid.insert(i as u32, new);
+        self.particles[i].cell = new;
+        self.stats.cell_crossings += 1;
+        self.refresh_cross(i);
+        self.predict(i);
+        Ok(())
+    }
+
+    // ----- checks -----
+
+    /// Check the energy ledger, escapes and overlaps at the current time. Updates the ledger's
+    /// error and the stats; returns an error if a particle is outside the container.
+    pub fn audit(&mut self) -> Result<(), SimError> {
+        let (e, scale) = self.energy();
+        let l = &mut self.ledger;
+        let predicted = l.initial + l.wall_work + l.collisional + l.corrections;
+        let err = (e - predicted).abs() / scale.max(f64::MIN_POSITIVE);
+        l.last_rel_error = err;
+        l.max_rel_error = l.max_rel_error.max(err);
+        let rad = self.world.radius;
+        let mut first_escape = None;
+        for i in 0..self.particles.len() {
+            let s = self.state(i);
+            if let Some((_, gap)) = self.worst_wall_gap(s.r, self.now) {
+                self.stats.min_gap = self.stats.min_gap.min(gap);
+                if gap < -ESCAPE_TOL {
+                    self.stats.escapes += 1;
+                    first_escape.get_or_insert((i, s.r));
+                }
+            }
+            if let Some(grid) = &self.grid {
+                let mut worst = 0.0f64;
+                grid.for_neighbours(self.particles[i].cell, |j| {
+                    if (j as usize) > i {
+                        let rj = self.state(j as usize).r;
+                        worst = worst.min((s.r - rj).length() - 2.0 * rad);
+                    }
+                });
+                self.stats.min_gap = self.stats.min_gap.min(worst);
+            }
+        }
+        match first_escape {
+            Some((i, r)) => Err(SimError::Escape {
+                particle: i as u32,
+                time: self.time().absolute(self.world.period),
+                position: r,
+            }),
+            None => Ok(()),
+        }
+    }
+}

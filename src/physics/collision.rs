@@ -1,0 +1,349 @@
+//! The collision operator: Walton's three-parameter model (e, mu, beta0) for rough inelastic
+//! spheres, for sphere-sphere and sphere-wall contacts (physics.md §1).
+//!
+//! Owns the impulse algebra only: it takes velocities, spins and a contact normal and returns the
+//! post-collision state together with the coefficients actually used and the exact energy change.
+//! It knows nothing about time, walls' positions, TC or the event queue (see `physics::model`).
+//!
+//! Conventions (physics.md §1.1, §1.4): for a pair, `n` points from j to i and the contact-point
+//! relative velocity is `u = (v_i - v_j) - R (w_i + w_j) x n`; for a wall, `n` points from the wall
+//! into the sphere and `u = (v - V_w) - R w x n`. Approaching means `u.n < 0`. Mass is 1 and the
+//! moment of inertia is `Q R^2` (solid sphere, `Q = 2/5`).
+
+use glam::DVec3;
+
+/// Moment-of-inertia factor of a solid sphere, `I = Q m R^2`.
+pub const Q: f64 = 0.4;
+/// `1 + 1/Q = 7/2`, the factor in Walton's sliding criterion (physics.md §1.2).
+const ONE_PLUS_INV_Q: f64 = 1.0 + 1.0 / Q;
+
+/// What a collision used and what it did, for the event stream and the energy ledger.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// Normal restitution actually applied.
+    pub e: f64,
+    /// Tangential restitution actually applied, in [-1, beta0].
+    pub beta: f64,
+    /// Normal approach speed `-(u.n)` before the collision (>= 0 for a real collision).
+    pub vn: f64,
+    /// `|u_t|` before the collision.
+    pub slip: f64,
+    /// Energy change (translational + rotational) in the frame of the contact partner
+    /// (pair: exact, frame independent; wall: wall frame). Negative or zero for e, |beta| <= 1.
+    pub d_energy: f64,
+}
+
+/// How the coefficients of one contact are chosen: the caller resolves e (restitution law, TC)
+/// and hands the friction parameters here, because beta depends on e (physics.md §2.3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Tangential {
+    /// Walton's rule `beta = min(beta0, -1 + mu (1+e)(7/2)|u.n|/|u_t|)` (physics.md §1.2).
+    Walton { mu: f64, beta0: f64 },
+    /// A fixed beta (TC's "elastic" variants: -1 smooth, +1 perfectly rough).
+    Fixed(f64),
+}
+
+impl Tangential {
+    /// beta for a contact with normal approach speed `vn >= 0` and slip `slip = |u_t|`.
+    #[inline]
+    pub fn beta(self, e: f64, vn: f64, slip: f64) -> f64 {
+        match self {
+            Tangential::Fixed(b) => b,
+            Tangential::Walton { mu, beta0 } => {
+                // [BZ] and physics.md §1.2: no slip means no tangential impulse.
+                if slip <= 0.0 || mu <= 0.0 {
+                    -1.0
+                } else {
+                    beta0.min(-1.0 + mu * (1.0 + e) * ONE_PLUS_INV_Q * vn / slip)
+                }
+            }
+        }
+    }
+}
+
+/// State of one sphere entering a collision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    pub v: DVec3,
+    pub w: DVec3,
+}
+
+/// Pair collision (physics.md §1.3). `n` is the unit normal from j to i, `radius` is R.
+/// `e_of_vn` maps the normal approach speed to the restitution to use.
+/// Returns `None` when the pair is not approaching (`u.n >= 0`): no impulse is applied.
+#[inline]
+pub fn collide_pair(
+    a: &mut Body,
+    b: &mut Body,
+    n: DVec3,
+    radius: f64,
+    e_of_vn: impl FnOnce(f64) -> f64,
+    tangential: Tangential,
+) -> Option<Outcome> {
+    let u = (a.v - b.v) - radius * (a.w + b.w).cross(n);
+    let un = u.dot(n);
+    if un >= 0.0 {
+        return None;
+    }
+    let ut = u - un * n;
+    let vn = -un;
+    let slip = ut.length();
+    let e = e_of_vn(vn);
+    let beta = tangential.beta(e, vn, slip);
+    // v_i' = v_i - (1+e)/2 (u.n) n - q(1+beta)/(2(1+q)) u_t ; v_j' the opposite (§1.3).
+    let eta = Q * (1.0 + beta) / (2.0 * (1.0 + Q));
+    let dv = 0.5 * (1.0 + e) * un * n + eta * ut;
+    a.v -= dv;
+    b.v += dv;
+    if beta > -1.0 {
+        // Both spins change by the same vector (1+beta)/(2(1+q)R) n x u_t.
+        let dw = ((1.0 + beta) / (2.0 * (1.0 + Q) * radius)) * n.cross(ut);
+        a.w += dw;
+        b.w += dw;
+    }
+    let d_energy =
+        -0.25 * ((1.0 - e * e) * un * un + Q / (1.0 + Q) * (1.0 - beta * beta) * slip * slip);
+    Some(Outcome {
+        e,
+        beta,
+        vn,
+        slip,
+        d_energy,
+    })
+}
+
+/// Sphere-wall collision (physics.md §1.4). `n` points from the wall into the sphere, `wall_v` is
+/// the wall's velocity. `e_of_vn` maps the normal approach speed (relative to the wall) to e.
+/// Returns `None` when the sphere is not approaching the wall.
+#[inline]
+pub fn collide_wall(
+    a: &mut Body,
+    n: DVec3,
+    wall_v: DVec3,
+    radius: f64,
+    e_of_vn: impl FnOnce(f64) -> f64,
+    tangential: Tangential,
+) -> Option<Outcome> {
+    let u = (a.v - wall_v) - radius * a.w.cross(n);
+    let un = u.dot(n);
+    if un >= 0.0 {
+        return None;
+    }
+    let ut = u - un * n;
+    let vn = -un;
+    let slip = ut.length();
+    let e = e_of_vn(vn);
+    let beta = tangential.beta(e, vn, slip);
+    let eta = Q * (1.0 + beta) / (1.0 + Q);
+    a.v -= (1.0 + e) * un * n + eta * ut;
+    if beta > -1.0 {
+        a.w += ((1.0 + beta) / ((1.0 + Q) * radius)) * n.cross(ut);
+    }
+    let d_energy =
+        -0.5 * ((1.0 - e * e) * un * un + Q / (1.0 + Q) * (1.0 - beta * beta) * slip * slip);
+    Some(Outcome {
+        e,
+        beta,
+        vn,
+        slip,
+        d_energy,
+    })
+}
+
+/// Kinetic energy of a unit-mass sphere of radius `radius`, translation plus rotation.
+#[inline]
+pub fn kinetic_energy(v: DVec3, w: DVec3, radius: f64) -> f64 {
+    0.5 * v.length_squared() + 0.5 * Q * radius * radius * w.length_squared()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        (a - b).abs() <= tol * (1.0 + b.abs())
+    }
+    fn vclose(a: DVec3, b: DVec3, tol: f64) -> bool {
+        close(a.x, b.x, tol) && close(a.y, b.y, tol) && close(a.z, b.z, tol)
+    }
+    const E07: fn(f64) -> f64 = |_| 0.7;
+
+    /// physics.md §1.6, pair, mu = 0.5 (sticking branch).
+    #[test]
+    fn worked_pair_sticking() {
+        let mut a = Body {
+            v: DVec3::new(-1.0, 0.5, 0.0),
+            w: DVec3::ZERO,
+        };
+        let mut b = Body {
+            v: DVec3::ZERO,
+            w: DVec3::ZERO,
+        };
+        let o = collide_pair(
+            &mut a,
+            &mut b,
+            DVec3::X,
+            0.5,
+            E07,
+            Tangential::Walton {
+                mu: 0.5,
+                beta0: 0.35,
+            },
+        )
+        .expect("approaching");
+        assert!(close(o.beta, 0.35, 1e-12));
+        assert!(vclose(a.v, DVec3::new(-0.15, 0.4035714286, 0.0), 1e-9));
+        assert!(vclose(b.v, DVec3::new(-0.85, 0.0964285714, 0.0), 1e-9));
+        assert!(vclose(a.w, DVec3::new(0.0, 0.0, 0.4821428571), 1e-9));
+        assert!(vclose(b.w, a.w, 1e-15));
+        assert!(close(o.d_energy, -0.1431696429, 1e-9));
+        let e_after = kinetic_energy(a.v, a.w, 0.5) + kinetic_energy(b.v, b.w, 0.5);
+        assert!(close(e_after - 0.625, o.d_energy, 1e-12));
+    }
+
+    /// physics.md §1.6, pair, mu = 0.1 (sliding branch).
+    #[test]
+    fn worked_pair_sliding() {
+        let mut a = Body {
+            v: DVec3::new(-1.0, 0.5, 0.0),
+            w: DVec3::ZERO,
+        };
+        let mut b = Body {
+            v: DVec3::ZERO,
+            w: DVec3::ZERO,
+        };
+        let o = collide_pair(
+            &mut a,
+            &mut b,
+            DVec3::X,
+            0.5,
+            E07,
+            Tangential::Walton {
+                mu: 0.1,
+                beta0: 0.35,
+            },
+        )
+        .expect("approaching");
+        assert!(close(o.beta, 0.19, 1e-12));
+        assert!(vclose(a.v, DVec3::new(-0.15, 0.415, 0.0), 1e-12));
+        assert!(vclose(b.v, DVec3::new(-0.85, 0.085, 0.0), 1e-12));
+        assert!(vclose(a.w, DVec3::new(0.0, 0.0, 0.425), 1e-12));
+        assert!(close(o.d_energy, -0.1447125, 1e-12));
+    }
+
+    /// physics.md §1.6, moving sidewall, mu_w = 0.5 and 0.1.
+    #[test]
+    fn worked_moving_sidewall() {
+        for (mu, beta, v, w, de) in [
+            (
+                0.5,
+                -0.0539518921,
+                DVec3::new(0.5837604325, 0.21, 0.2351497297),
+                DVec3::new(-0.6757486485, 0.0, -1.0811978376),
+                -0.1497227689,
+            ),
+            (
+                0.1,
+                -0.8107903784,
+                DVec3::new(0.7567520865, 0.21, 0.1270299459),
+                DVec3::new(-0.1351497297, 0.0, -0.2162395675),
+                -0.0665115538,
+            ),
+        ] {
+            let mut a = Body {
+                v: DVec3::new(0.8, -0.3, 0.1),
+                w: DVec3::ZERO,
+            };
+            let vw = DVec3::new(0.0, 0.0, 0.6);
+            let e0 = 0.5 * (a.v - vw).length_squared();
+            let o = collide_wall(
+                &mut a,
+                DVec3::Y,
+                vw,
+                0.5,
+                E07,
+                Tangential::Walton { mu, beta0: 0.35 },
+            )
+            .expect("approaching");
+            assert!(close(o.beta, beta, 1e-9), "beta {} vs {beta}", o.beta);
+            assert!(vclose(a.v, v, 1e-9), "{:?}", a.v);
+            assert!(vclose(a.w, w, 1e-9), "{:?}", a.w);
+            assert!(close(o.d_energy, de, 1e-9));
+            let e1 = 0.5 * (a.v - vw).length_squared() + 0.5 * Q * 0.25 * a.w.length_squared();
+            assert!(close(e1 - e0, o.d_energy, 1e-12));
+        }
+    }
+
+    /// physics.md §1.4 sign check: sliding in +x on the floor gives omega_y > 0.
+    #[test]
+    fn floor_spin_sign() {
+        let mut a = Body {
+            v: DVec3::new(1.0, 0.0, -1.0),
+            w: DVec3::ZERO,
+        };
+        collide_wall(
+            &mut a,
+            DVec3::Z,
+            DVec3::ZERO,
+            0.5,
+            E07,
+            Tangential::Walton {
+                mu: 0.5,
+                beta0: 0.35,
+            },
+        )
+        .expect("approaching");
+        assert!(a.w.y > 0.0);
+        assert!(a.w.x.abs() < 1e-15 && a.w.z.abs() < 1e-15);
+    }
+
+    /// Exact rolling on the floor: no slip, so beta = -1 and the tangential state is unchanged.
+    #[test]
+    fn exact_roll_is_unchanged() {
+        let r = 0.5;
+        let mut a = Body {
+            v: DVec3::new(1.0, 0.0, -1.0),
+            w: DVec3::new(0.0, 1.0 / r, 0.0),
+        };
+        let o = collide_wall(
+            &mut a,
+            DVec3::Z,
+            DVec3::ZERO,
+            r,
+            E07,
+            Tangential::Walton {
+                mu: 0.5,
+                beta0: 0.35,
+            },
+        )
+        .expect("approaching");
+        assert_eq!(o.beta, -1.0);
+        assert_eq!(a.v.x, 1.0);
+        assert_eq!(a.w, DVec3::new(0.0, 2.0, 0.0));
+        assert!(close(a.v.z, 0.7, 1e-15));
+    }
+
+    #[test]
+    fn receding_is_no_collision() {
+        let mut a = Body {
+            v: DVec3::new(1.0, 0.0, 0.0),
+            w: DVec3::ZERO,
+        };
+        let mut b = Body {
+            v: DVec3::ZERO,
+            w: DVec3::ZERO,
+        };
+        assert!(
+            collide_pair(&mut a, &mut b, DVec3::X, 0.5, E07, Tangential::Fixed(-1.0)).is_none()
+        );
+        assert!(collide_wall(
+            &mut a,
+            DVec3::X,
+            DVec3::ZERO,
+            0.5,
+            E07,
+            Tangential::Fixed(-1.0)
+        )
+        .is_none());
+    }
+}

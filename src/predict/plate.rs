@@ -1,0 +1,366 @@
+//! Guaranteed first-root prediction of contacts with a sinusoidally oscillating horizontal surface:
+//! the bottom plate (particle above it) and the lid (particle below it). physics.md §3.4-3.5.
+//!
+//! The gap is evaluated relative to the particle's last update, without cancellation:
+//! `h(s) = h0 + w0 s - sig g s^2/2 - sig A [sin p0 (cos ws - 1) + cos p0 (sin ws - ws)]`
+//! (`sig = +1` plate, `-1` lid). `h''` changes sign only where `sin(phase) = 1/Gamma`, so between
+//! those phases `h'` is monotone; splitting there and at the roots of `h'` leaves monotone pieces
+//! on which a root is unique and bracketed. The first decreasing piece that ends at or below zero
+//! holds the first contact. Only approaching roots (`h' <= 0`) are ever returned, so the contact
+//! just processed is never found again, whatever the sign of the round-off in `h(0)`.
+
+use std::f64::consts::{PI, TAU};
+
+/// Which side of the oscillating surface the particle is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// The bottom plate: the particle is above the surface, normal +z.
+    Plate,
+    /// The lid: the particle is below the surface, normal -z.
+    Lid,
+}
+
+/// An oscillating surface `z_s(t) = level + A sin(omega t)` under vertical gravity `g > 0`
+/// (reduced units). `level` is `R` above the plate's mean for the plate (its centre height at
+/// contact) and `H - R` for the lid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Oscillator {
+    pub amp: f64,
+    pub omega: f64,
+    /// Vertical component of gravity (positive).
+    pub g: f64,
+    /// Root polish tolerance on time.
+    pub tol: f64,
+}
+
+/// Gap below which an approaching tangency counts as grazing and is skipped (physics.md §4.7).
+pub const GRAZE_GAP: f64 = 1e-12;
+/// Relative normal speed below which a tangency counts as grazing.
+pub const GRAZE_SPEED: f64 = 1e-12;
+
+/// The gap function of one particle against one oscillating surface, relative to `s = 0`.
+#[derive(Debug, Clone, Copy)]
+pub struct Gap {
+    pub h0: f64,
+    pub w0: f64,
+    sig: f64,
+    g: f64,
+    amp: f64,
+    omega: f64,
+    sin0: f64,
+    cos0: f64,
+    phase0: f64,
+}
+
+/// `sin x - x`, accurate for small `x`.
+#[inline]
+fn sin_minus_x(x: f64) -> f64 {
+    if x.abs() < 1e-2 {
+        let x2 = x * x;
+        -x * x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0 - x2 / 362880.0)))
+    } else {
+        x.sin() - x
+    }
+}
+
+impl Gap {
+    /// Gap of a particle at height `z` (centre) with vertical velocity `w`, at plate phase `phase`,
+    /// against the surface at `level + A sin(phase)`. If `touching`, the gap is exactly zero (the
+    /// particle was just put onto the surface by the collision that preceded).
+    pub fn new(
+        osc: &Oscillator,
+        side: Side,
+        level: f64,
+        z: f64,
+        w: f64,
+        phase: f64,
+        touching: bool,
+    ) -> Gap {
+        let (sin0, cos0) = phase.sin_cos();
+        let surf = level + osc.amp * sin0;
+        let surf_v = osc.amp * osc.omega * cos0;
+        let (sig, h0, w0) = match side {
+            Side::Plate => (1.0, z - surf, w - surf_v),
+            Side::Lid => (-1.0, surf - z, surf_v - w),
+        };
+        Gap {
+            h0: if touching { 0.0 } else { h0 },
+            w0,
+            sig,
+            g: osc.g,
+            amp: osc.amp,
+            omega: osc.omega,
+            sin0,
+            cos0,
+            phase0: phase,
+        }
+    }
+
+    /// h(s).
+    #[inline]
+    pub fn h(&self, s: f64) -> f64 {
+        let x = self.omega * s;
+        let half = (0.5 * x).sin();
+        let cos_m1 = -2.0 * half * half;
+        self.h0 + self.w0 * s
+            - self.sig
+                * (0.5 * self.g * s * s
+                    + self.amp * (self.sin0 * cos_m1 + self.cos0 * sin_minus_x(x)))
+    }
+
+    /// h'(s), the normal relative velocity.
+    #[inline]
+    pub fn dh(&self, s: f64) -> f64 {
+        let x = self.omega * s;
+        self.w0
+            + self.sig
+                * (-self.g * s
+                    + 2.0 * self.amp * self.omega * (self.phase0 + 0.5 * x).sin() * (0.5 * x).sin())
+    }
+
+    /// h''(s).
+    #[inline]
+    pub fn d2h(&self, s: f64) -> f64 {
+        self.sig
+            * (-self.g + self.amp * self.omega * self.omega * (self.phase0 + self.omega * s).sin())
+    }
+}
+
+/// Safeguarded Newton (Numerical Recipes' `rtsafe`): root of `f` in `[a, b]` where `f(a)` and
+/// `f(b)` have opposite signs (`fa_pos`: sign of `f(a)`). `f` returns (value, derivative).
+fn safe_newton(
+    f: impl Fn(f64) -> (f64, f64),
+    mut a: f64,
+    mut b: f64,
+    fa_pos: bool,
+    tol: f64,
+) -> f64 {
+    let mut x = 0.5 * (a + b);
+    let mut last_step = (b - a).abs();
+    for _ in 0..200 {
+        let (fx, dfx) = f(x);
+        if fx == 0.0 {
+            return x;
+        }
+        if (fx > 0.0) == fa_pos {
+            a = x;
+        } else {
+            b = x;
+        }
+        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+        let step = fx / dfx;
+        let xn = x - step;
+        if dfx != 0.0 && xn.is_finite() && xn > lo && xn < hi && step.abs() < 0.5 * last_step {
+            if step.abs() <= tol {
+                return xn;
+            }
+            last_step = step.abs();
+            x = xn;
+        } else {
+            last_step = hi - lo;
+            x = 0.5 * (lo + hi);
+            if hi - lo <= tol {
+                return x;
+            }
+        }
+    }
+    x
+}
+
+/// Times in `(a, b)` at which `phase0 + omega s` is `target (mod 2 pi)`, appended to `out`.
+fn phase_times(phase0: f64, omega: f64, target: f64, a: f64, b: f64, out: &mut Vec<f64>) {
+    let start = phase0 + omega * a;
+    let k = ((start - target) / TAU).floor() + 1.0;
+    let mut s = (target + TAU * k - phase0) / omega;
+    if s <= a {
+        s += TAU / omega;
+    }
+    while s < b {
+        out.push(s);
+        s += TAU / omega;
+    }
+}
+
+/// Time at which the free parabola `z(s) = z0 + w s - g s^2/2` first passes `level` going down.
+#[inline]
+fn descend_to(z0: f64, w: f64, g: f64, level: f64) -> f64 {
+    super::quadratic_gap_time(z0 - level, w, -g).unwrap_or(0.0)
+}
+
+impl Oscillator {
+    /// First approaching contact of a particle (centre height `z`, vertical velocity `w`, plate
+    /// phase `phase` at `s = 0`) with the surface at `level + A sin`, or `None`.
+    pub fn first_contact(
+        &self,
+        side: Side,
+        level: f64,
+        z: f64,
+        w: f64,
+        phase: f64,
+        touching: bool,
+    ) -> Option<f64> {
+        let gap = Gap::new(self, side, level, z, w, phase, touching);
+        let (g, a) = (self.g, self.amp);
+        let mut windows = [(0.0, 0.0); 2];
+        let n_windows;
+        match side {
+            Side::Plate => {
+                // Contact needs z(s) <= level + A; it is certain before z(s) reaches level - A.
+                let top = level + a + 1e-9;
+                let s_hi = descend_to(z, w, g, level - a - 1e-9);
+                if z > top {
+                    windows[0] = (descend_to(z, w, g, top), s_hi);
+                    n_windows = 1;
+                } else {
+                    // Skip an upward excursion above the band (a bounce).
+                    let d = w * w - 2.0 * g * (top - z);
+                    if w > 0.0 && d > 0.0 {
+                        let root = w + d.sqrt();
+                        windows[0] = (0.0, 2.0 * (top - z) / root);
+                        windows[1] = (root / g, s_hi);
+                        n_windows = 2;
+                    } else {
+                        windows[0] = (0.0, s_hi);
+                        n_windows = 1;
+                    }
+                }
+            }
+            Side::Lid => {
+                // Contact needs z(s) >= level - A.
+                let bottom = level - a - 1e-9;
+                if z >= bottom {
+                    windows[0] = (0.0, descend_to(z, w, g, bottom));
+                } else {
+                    let d = w * w - 2.0 * g * (bottom - z);
+                    if w <= 0.0 || d < 0.0 {
+                        return None;
+                    }
+                    let root = w + d.sqrt();
+                    windows[0] = (2.0 * (bottom - z) / root, root / g);
+                }
+                n_windows = 1;
+            }
+        }
+        let mut splits = Vec::new();
+        for &(lo, hi) in &windows[..n_windows] {
+            if let Some(s) = self.scan(&gap, lo, hi, &mut splits) {
+                return Some(s);
+            }
+        }
+        None
+    }
+
+    /// Scan `[lo, hi]` for the first approaching root of `gap` (physics.md §3.5 steps 2-4).
+    fn scan(&self, gap: &Gap, lo: f64, hi: f64, splits: &mut Vec<f64>) -> Option<f64> {
+        if hi < lo {
+            return None;
+        }
+        splits.clear();
+        splits.push(lo);
+        let gamma = self.amp * self.omega * self.omega / self.g;
+        if gamma > 1.0 {
+            let pa = (1.0 / gamma).asin();
+            phase_times(gap.phase0, self.omega, pa, lo, hi, splits);
+            phase_times(gap.phase0, self.omega, PI - pa, lo, hi, splits);
+            splits[1..].sort_by(f64::total_cmp);
+        }
+        splits.push(hi);
+        let dh2 = |s: f64| (gap.dh(s), gap.d2h(s));
+        let dh1 = |s: f64| (gap.h(s), gap.dh(s));
+        let mut dp = gap.dh(lo);
+        for k in 0..splits.len() - 1 {
+            let (p, q) = (splits[k], splits[k + 1]);
+            let dq = gap.dh(q);
+            // h' is monotone on [p, q]: at most one root, which splits it into monotone pieces.
+            let mut pieces = [(p, dp, q, dq), (q, dq, q, dq)];
+            let mut n_pieces = 1;
+            if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
+                let r = safe_newton(dh2, p, q, dp > 0.0, self.tol);
+                let dr = gap.dh(r);
+                pieces = [(p, dp, r, dr), (r, dr, q, dq)];
+                n_pieces = 2;
+            }
+            for &(a, da, b, db) in &pieces[..n_pieces] {
+                if da + db >= 0.0 {
+                    continue; // increasing (or flat) piece: no approaching root
+                }
+                let hb = gap.h(b);
+                if hb > 0.0 {
+                    continue;
+                }
+                if hb.abs() <= GRAZE_GAP && db.abs() < GRAZE_SPEED {
+                    continue; // tangency at the end of a decreasing piece: zero-impulse graze
+                }
+                let ha = gap.h(a);
+                if ha <= 0.0 {
+                    return Some(a); // round-off overlap while approaching: collide now
+                }
+                return Some(safe_newton(dh1, a, b, true, self.tol));
+            }
+            dp = dq;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn osc() -> Oscillator {
+        // Paper: Gamma = 20, f* = 0.63855 -> omega = 4.01211, A = 1.24245 (g = d = 1).
+        let omega = TAU * 0.63855;
+        Oscillator {
+            amp: 20.0 / (omega * omega),
+            omega,
+            g: 1.0,
+            tol: 1e-13,
+        }
+    }
+
+    #[test]
+    fn gap_matches_direct_formula() {
+        let o = osc();
+        let (z, w, ph) = (3.0, -1.3, 0.7);
+        let gap = Gap::new(&o, Side::Plate, 0.5, z, w, ph, false);
+        for s in [0.0, 1e-9, 0.01, 0.3, 1.7] {
+            let direct = z + w * s - 0.5 * s * s - 0.5 - o.amp * (ph + o.omega * s).sin();
+            assert!((gap.h(s) - direct).abs() < 1e-12, "s = {s}");
+            let ddirect = w - s - o.amp * o.omega * (ph + o.omega * s).cos();
+            assert!((gap.dh(s) - ddirect).abs() < 1e-12);
+        }
+        let lid = Gap::new(&o, Side::Lid, 199.5, 190.0, 3.0, ph, false);
+        for s in [0.0, 0.2, 1.1] {
+            let direct = 199.5 + o.amp * (ph + o.omega * s).sin() - (190.0 + 3.0 * s - 0.5 * s * s);
+            assert!((lid.h(s) - direct).abs() < 1e-11);
+        }
+    }
+
+    #[test]
+    fn static_plate_drop() {
+        // A = 0: h = 1 - s^2/2 -> s = sqrt 2.
+        let o = Oscillator {
+            amp: 0.0,
+            omega: 1.0,
+            g: 1.0,
+            tol: 1e-14,
+        };
+        let s = o
+            .first_contact(Side::Plate, 0.5, 1.5, 0.0, 0.0, false)
+            .unwrap();
+        assert!((s - 2f64.sqrt()).abs() < 1e-13);
+    }
+
+    #[test]
+    fn no_redetection_after_contact() {
+        let o = osc();
+        for ph in [0.0, 0.5, 1.5, 3.0, 4.5] {
+            let surf_v = o.amp * o.omega * f64::cos(ph);
+            let z = 0.5 + o.amp * f64::sin(ph);
+            let s = o
+                .first_contact(Side::Plate, 0.5, z, surf_v + 0.3, ph, true)
+                .unwrap();
+            assert!(s > 1e-3, "phase {ph}: re-detected at {s}");
+        }
+    }
+}

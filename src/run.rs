@@ -1,0 +1,383 @@
+//! The run driver: advances a scene's simulation to a schedule of observation times (frames for
+//! the recorder, sampling phases for the measurements, a ledger audit every period), hands
+//! snapshots and collisions to observers, shows progress, honours interrupts, and builds the
+//! JSON summary.
+//!
+//! Owns the schedule and the summary; does no file I/O itself (the CLI writes the summary, the
+//! recorder writes recordings).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::Params;
+use crate::engine::{
+    CollisionKind, CollisionRecord, ParticleState, SimError, SimTime, Simulation, Sink, Stats,
+};
+use crate::scene::Setup;
+
+/// One observation: the state of every particle at a scheduled time.
+pub struct Observation<'a> {
+    pub time: SimTime,
+    /// Absolute simulated time, s.
+    pub time_s: f64,
+    /// Whether this time is a frame of the recorder's frame rate.
+    pub frame: bool,
+    /// Index of the sampling phase within the cycle, when this is a measurement sample.
+    pub phase: Option<u32>,
+    /// Particle states, reduced units.
+    pub states: &'a [ParticleState],
+    pub stats: &'a Stats,
+}
+
+/// Something that watches a run: receives every collision and the scheduled observations.
+pub trait Observer {
+    fn collision(&mut self, _record: &CollisionRecord) {}
+    fn observe(&mut self, _obs: &Observation<'_>) {}
+    /// Whether the observer has failed and the run should stop (e.g. a full disk).
+    fn failed(&self) -> Option<String> {
+        None
+    }
+}
+
+struct Fanout<'a, 'b>(&'a mut [&'b mut dyn Observer]);
+
+impl Sink for Fanout<'_, '_> {
+    #[inline]
+    fn collision(&mut self, record: &CollisionRecord) {
+        for o in self.0.iter_mut() {
+            o.collision(record);
+        }
+    }
+}
+
+/// How long and how to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Simulated time to run, s.
+    pub duration_s: f64,
+    /// Frames per simulated second for frame observations (0: none).
+    pub frame_rate: f64,
+    /// Whether to take measurement samples at the scene's phases.
+    pub samples: bool,
+    /// Show a progress bar on stderr (only if the run takes more than a second and stderr is a
+    /// terminal).
+    pub progress: bool,
+    /// Set from a signal handler to stop the run cleanly.
+    pub stop: Arc<AtomicBool>,
+}
+
+impl RunOptions {
+    /// Run length from `--cycles`/`--duration`, falling back to the scene's `duration`/`cycles`.
+    pub fn duration_for(params: &Params, cycles: Option<u64>, duration: Option<f64>) -> f64 {
+        match (duration, cycles) {
+            (Some(d), _) => d,
+            (None, Some(c)) if params.frequency > 0.0 => c as f64 / params.frequency,
+            _ => match params.duration {
+                Some(d) => d,
+                None if params.frequency > 0.0 => params.cycles as f64 / params.frequency,
+                None => 1.0,
+            },
+        }
+    }
+}
+
+/// Collision counts per kind, the summary's `events` object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct EventCounts {
+    pub ball_ball: u64,
+    pub ball_sidewall: u64,
+    pub ball_endwall: u64,
+    pub ball_bottom: u64,
+    pub ball_lid: u64,
+    pub cell_crossing: u64,
+    pub tc_elastic: u64,
+}
+
+impl EventCounts {
+    pub fn from_stats(s: &Stats) -> EventCounts {
+        EventCounts {
+            ball_ball: s.count(CollisionKind::BallBall),
+            ball_sidewall: s.count(CollisionKind::BallSidewall),
+            ball_endwall: s.count(CollisionKind::BallEndwall),
+            ball_bottom: s.count(CollisionKind::BallBottom),
+            ball_lid: s.count(CollisionKind::BallLid),
+            cell_crossing: s.cell_crossings,
+            tc_elastic: s.tc_elastic,
+        }
+    }
+    pub fn get(&self, k: CollisionKind) -> u64 {
+        match k {
+            CollisionKind::BallBall => self.ball_ball,
+            CollisionKind::BallSidewall => self.ball_sidewall,
+            CollisionKind::BallEndwall => self.ball_endwall,
+            CollisionKind::BallBottom => self.ball_bottom,
+            CollisionKind::BallLid => self.ball_lid,
+        }
+    }
+    pub fn collisions(&self) -> u64 {
+        CollisionKind::ALL.iter().map(|&k| self.get(k)).sum()
+    }
+}
+
+/// Final state of a single-particle scene, SI.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FinalState {
+    pub position: [f64; 3],
+    pub velocity: [f64; 3],
+    pub spin: [f64; 3],
+}
+
+/// Numerical diagnostics beyond the required summary fields.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    pub floor_recoils: u64,
+    pub grazing: u64,
+    pub repredictions: u64,
+    pub max_position_correction_d: f64,
+    pub energy_ledger_final_rel_error: f64,
+}
+
+/// The JSON summary of a run (schema documented in the README).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub sidewall_version: String,
+    pub scene: String,
+    pub seed: u64,
+    pub parameters: Params,
+    pub sim_time_s: f64,
+    pub cycles: f64,
+    pub wall_time_s: f64,
+    pub events: EventCounts,
+    pub collisions: u64,
+    pub events_per_second: f64,
+    pub min_gap_d: f64,
+    pub escapes: u64,
+    pub energy_ledger_max_rel_error: f64,
+    pub interrupted: bool,
+    pub error: Option<String>,
+    pub diagnostics: Diagnostics,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub final_state: Option<FinalState>,
+}
+
+impl Summary {
+    /// The summary without its timing fields, for determinism checks.
+    pub fn without_timings(&self) -> Summary {
+        Summary {
+            wall_time_s: 0.0,
+            events_per_second: 0.0,
+            ..self.clone()
+        }
+    }
+}
+
+/// The next time of an arithmetic schedule `k * step` strictly after `after`.
+fn next_multiple(after: f64, step: f64) -> (u64, f64) {
+    let k = (after / step).floor() as u64 + 1;
+    (k, k as f64 * step)
+}
+
+/// Run `setup` for `opts.duration_s`, feeding `observers`. Errors only if the initial state is
+/// invalid; an engine failure mid-run ends the run and is reported in the summary's `error`.
+pub fn run(
+    setup: &Setup,
+    opts: &RunOptions,
+    observers: &mut [&mut dyn Observer],
+) -> Result<Summary, SimError> {
+    let mut sim = Simulation::new(setup.world.clone(), &setup.initial)?;
+    Ok(run_sim(setup, &mut sim, opts, observers))
+}
+
+/// Run an existing simulation (fresh or resumed) up to `opts.duration_s` of absolute time.
+pub fn run_sim(
+    setup: &Setup,
+    sim: &mut Simulation,
+    opts: &RunOptions,
+    observers: &mut [&mut dyn Observer],
+) -> Summary {
+    let started = Instant::now();
+    let t_unit = setup.units.time;
+    let period = setup.world.period;
+    let period_s = period * t_unit;
+    let end_s = opts.duration_s;
+    let end = SimTime::from_absolute(end_s / t_unit, period);
+    let phases = setup.params.phases.max(1);
+    let sample_period = period / phases as f64;
+    let frame_step = if opts.frame_rate > 0.0 {
+        1.0 / opts.frame_rate / t_unit
+    } else {
+        f64::INFINITY
+    };
+    let mut states = Vec::with_capacity(sim.len());
+    let mut error = None;
+    let mut interrupted = false;
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let mut next_frame = {
+        let t0 = sim.time().absolute(period);
+        if frame_step.is_finite() {
+            // Frame 0 is the initial state when starting from t = 0.
+            if t0 == 0.0 {
+                (0, 0.0)
+            } else {
+                next_multiple(t0, frame_step)
+            }
+        } else {
+            (0, f64::INFINITY)
+        }
+    };
+    // Sampling phase j of cycle c at SimTime { c, j * P / phases }.
+    let mut next_sample = {
+        let now = sim.time();
+        let j = if now.tau == 0.0 {
+            0
+        } else {
+            (now.tau / sample_period).floor() as u64 + 1
+        };
+        (now.cycle, j)
+    };
+    loop {
+        // The next scheduled time: a frame, a sample, a period boundary (audit), or the end.
+        let now = sim.time();
+        let sample_t = {
+            let (c, j) = next_sample;
+            let (c, j) = if j >= phases as u64 {
+                (c + 1, 0)
+            } else {
+                (c, j)
+            };
+            next_sample = (c, j);
+            SimTime {
+                cycle: c,
+                tau: j as f64 * sample_period,
+            }
+        };
+        let frame_t = SimTime::from_absolute(next_frame.1, period);
+        let boundary = SimTime {
+            cycle: now.cycle + 1,
+            tau: 0.0,
+        };
+        let mut target = end;
+        for cand in [sample_t, frame_t, boundary] {
+            if cand < target {
+                target = cand;
+            }
+        }
+        if target < now {
+            target = now;
+        }
+        let mut fan = Fanout(observers);
+        if let Err(e) = sim.advance(target, &mut fan) {
+            error = Some(e.to_string());
+            break;
+        }
+        let is_sample = opts.samples && target == sample_t;
+        let is_frame = next_frame.1.is_finite()
+            && (target.absolute(period) - next_frame.1).abs() <= 1e-9 * period;
+        if target.tau == 0.0 || target == end {
+            if let Err(e) = sim.audit() {
+                error = Some(e.to_string());
+            }
+        }
+        if is_sample || is_frame {
+            sim.snapshot(&mut states);
+            let obs = Observation {
+                time: target,
+                time_s: target.absolute(period) * t_unit,
+                frame: is_frame,
+                phase: is_sample.then_some(next_sample.1 as u32),
+                states: &states,
+                stats: sim.stats(),
+            };
+            for o in observers.iter_mut() {
+                o.observe(&obs);
+            }
+        }
+        if target == sample_t {
+            next_sample.1 += 1;
+        }
+        if is_frame {
+            next_frame = (next_frame.0 + 1, (next_frame.0 + 1) as f64 * frame_step);
+        }
+        if error.is_some() {
+            break;
+        }
+        if let Some(msg) = observers.iter().find_map(|o| o.failed()) {
+            error = Some(msg);
+            break;
+        }
+        if target >= end {
+            break;
+        }
+        if opts.stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        if opts.progress && bar.is_none() && started.elapsed() > Duration::from_secs(1) {
+            let b = indicatif::ProgressBar::new(1000);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] {percent:>3}% sim {msg} (eta {eta})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar = Some(b);
+        }
+        if let Some(b) = &bar {
+            let t = target.absolute(period) * t_unit;
+            b.set_position((1000.0 * t / end_s).min(1000.0) as u64);
+            b.set_message(format!("{t:.3}/{end_s:.3} s"));
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let stats = sim.stats();
+    let events = EventCounts::from_stats(stats);
+    let sim_time_s = sim.time().absolute(period) * t_unit;
+    let final_state = setup.single_particle().then(|| {
+        let s = sim.state(0);
+        let u = &setup.units;
+        FinalState {
+            position: (s.r * u.length).to_array(),
+            velocity: (s.v * u.velocity()).to_array(),
+            spin: (s.w / u.time).to_array(),
+        }
+    });
+    Summary {
+        sidewall_version: env!("CARGO_PKG_VERSION").to_string(),
+        scene: setup.scene.to_string(),
+        seed: setup.params.seed,
+        parameters: setup.params.clone(),
+        sim_time_s,
+        cycles: if setup.params.frequency > 0.0 {
+            sim_time_s / period_s
+        } else {
+            0.0
+        },
+        wall_time_s: wall,
+        events,
+        collisions: events.collisions(),
+        events_per_second: if wall > 0.0 {
+            events.collisions() as f64 / wall
+        } else {
+            0.0
+        },
+        min_gap_d: stats.min_gap,
+        escapes: stats.escapes,
+        energy_ledger_max_rel_error: sim.ledger().max_rel_error,
+        interrupted,
+        error,
+        diagnostics: Diagnostics {
+            floor_recoils: stats.floor_recoils,
+            grazing: stats.grazing,
+            repredictions: stats.repredictions,
+            max_position_correction_d: stats.max_correction,
+            energy_ledger_final_rel_error: sim.ledger().last_rel_error,
+        },
+        final_state,
+    }
+}

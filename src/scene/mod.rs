@@ -1,0 +1,454 @@
+//! Scenes: named constructors that turn validated parameters into an engine world and an initial
+//! state, registered in one table ([`SCENES`]) that also feeds `sidewall scenes`.
+//!
+//! Each scene models only what it needs: the single-particle scenes have no pair work, the plate
+//! scene has no side or end walls, the cooling box has no drive and no gravity.
+
+use std::f64::consts::{PI, TAU};
+
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
+use rand_pcg::Pcg64;
+
+use crate::config::{validate_common, ConfigError, Params, Units};
+use crate::engine::{Container, ParticleState, Walls, World};
+use crate::physics::model::{Material, Restitution, RestitutionLaw, TcModel};
+
+/// The seeded random generator used everywhere (a stable algorithm: PCG-64).
+pub type SimRng = Pcg64;
+
+/// What kind of system a scene builds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SceneKind {
+    Monolayer,
+    Single,
+    Plate,
+    Cooling,
+}
+
+/// A registered scene.
+pub struct SceneInfo {
+    pub name: &'static str,
+    pub kind: SceneKind,
+    pub summary: &'static str,
+    pub defaults: fn() -> Params,
+}
+
+/// All scenes, in the order `sidewall scenes` lists them.
+pub const SCENES: &[SceneInfo] = &[
+    SceneInfo {
+        name: "monolayer",
+        kind: SceneKind::Monolayer,
+        summary:
+            "the paper's N=130 monolayer: 48 d x 1.1 d x 200 d box, f=50 Hz, Gamma=20, mu_w=0.075",
+        defaults: Params::paper,
+    },
+    SceneInfo {
+        name: "single",
+        kind: SceneKind::Single,
+        summary: "one ball in the same oscillating box (Fig. 3 staircase, mu_w=0.4)",
+        defaults: single_defaults,
+    },
+    SceneInfo {
+        name: "plate",
+        kind: SceneKind::Plate,
+        summary: "one ball on an oscillating plate, no side or end walls (bouncing-ball checks)",
+        defaults: plate_defaults,
+    },
+    SceneInfo {
+        name: "cooling",
+        kind: SceneKind::Cooling,
+        summary: "closed static box, no gravity, elastic smooth walls: homogeneous cooling",
+        defaults: cooling_defaults,
+    },
+];
+
+fn single_defaults() -> Params {
+    Params {
+        n: 1,
+        mu_wall: 0.4,
+        cycles: 100,
+        warmup_cycles: 0,
+        ..Params::paper()
+    }
+}
+
+fn plate_defaults() -> Params {
+    Params {
+        n: 1,
+        initial_position: [0.0, 0.0, 1.5 * 1.6e-3],
+        initial_velocity: [0.0, 0.0, 0.0],
+        cycles: 100,
+        warmup_cycles: 0,
+        ..Params::paper()
+    }
+}
+
+fn cooling_defaults() -> Params {
+    Params {
+        n: 2000,
+        frequency: 0.0,
+        gamma: 0.0,
+        gravity: 0.0,
+        restitution: 0.9,
+        restitution_wall: Some(1.0),
+        restitution_law: RestitutionLaw::Constant,
+        mu_ball: 0.0,
+        mu_wall: 0.0,
+        tc: 0.0,
+        packing_fraction: Some(0.05),
+        initial_speed: 0.1,
+        duration: Some(1.0),
+        warmup_cycles: 0,
+        ..Params::paper()
+    }
+}
+
+/// Look a scene up by name.
+pub fn find(name: &str) -> Result<&'static SceneInfo, ConfigError> {
+    SCENES
+        .iter()
+        .find(|s| s.name == name)
+        .ok_or_else(|| ConfigError::UnknownScene {
+            name: name.to_string(),
+            known: SCENES.iter().map(|s| s.name).collect::<Vec<_>>().join(", "),
+        })
+}
+
+/// A scene ready to run.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub scene: &'static str,
+    pub kind: SceneKind,
+    pub params: Params,
+    pub units: Units,
+    pub world: World,
+    pub initial: Vec<ParticleState>,
+}
+
+impl Setup {
+    /// Whether the scene has a single ball (its summary reports the final state).
+    pub fn single_particle(&self) -> bool {
+        matches!(self.kind, SceneKind::Single | SceneKind::Plate)
+    }
+    /// Drive period in seconds, if driven.
+    pub fn period_s(&self) -> Option<f64> {
+        (self.params.frequency > 0.0).then(|| 1.0 / self.params.frequency)
+    }
+}
+
+fn out_of_range(key: &'static str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+    ConfigError::OutOfRange {
+        key,
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
+}
+
+/// Build scene `info` from parameters `p` (validated here).
+pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError> {
+    validate_common(p)?;
+    let mut p = p.clone();
+    match info.kind {
+        SceneKind::Single | SceneKind::Plate => {
+            if p.n != 1 {
+                return Err(out_of_range(
+                    "n",
+                    p.n,
+                    &format!("1 (scene `{}` has one ball)", info.name),
+                ));
+            }
+        }
+        SceneKind::Cooling => {
+            if p.gamma != 0.0 || p.frequency != 0.0 {
+                return Err(out_of_range(
+                    "gamma",
+                    p.gamma,
+                    "0 with frequency = 0 (the cooling box is not driven)",
+                ));
+            }
+            if let Some(phi) = p.packing_fraction {
+                let side = (p.n as f64 * PI / 6.0 / phi).cbrt();
+                p.box_width = side;
+                p.box_gap = side;
+                p.box_height = side;
+            }
+        }
+        SceneKind::Monolayer => {}
+    }
+    if matches!(
+        info.kind,
+        SceneKind::Monolayer | SceneKind::Single | SceneKind::Plate
+    ) && p.frequency <= 0.0
+    {
+        return Err(out_of_range(
+            "frequency",
+            p.frequency,
+            "> 0 (the box is driven; gamma = 0 gives a static box)",
+        ));
+    }
+    let units = Units::new(&p);
+    let walls = match info.kind {
+        SceneKind::Plate => Walls {
+            ends: false,
+            sides: false,
+            lid: false,
+        },
+        _ => Walls {
+            ends: true,
+            sides: true,
+            lid: true,
+        },
+    };
+    let world = world_from(
+        &p,
+        &units,
+        walls,
+        matches!(info.kind, SceneKind::Monolayer | SceneKind::Cooling),
+    )?;
+    let mut rng = SimRng::seed_from_u64(p.seed);
+    let initial = match info.kind {
+        SceneKind::Single | SceneKind::Plate => {
+            let s = ParticleState {
+                r: DVec3::from_array(p.initial_position) / units.length,
+                v: DVec3::from_array(p.initial_velocity) / units.velocity(),
+                w: DVec3::from_array(p.initial_spin) * units.time,
+            };
+            check_inside(&world, s.r)?;
+            vec![s]
+        }
+        SceneKind::Monolayer => {
+            let positions = layered_lattice(&world, p.n, &mut rng)?;
+            random_velocities(positions, &p, &units, &mut rng)
+        }
+        SceneKind::Cooling => {
+            let positions = cubic_lattice(&world, p.n, &mut rng)?;
+            random_velocities(positions, &p, &units, &mut rng)
+        }
+    };
+    Ok(Setup {
+        scene: info.name,
+        kind: info.kind,
+        params: p,
+        units,
+        world,
+        initial,
+    })
+}
+
+/// The engine's world in reduced units.
+fn world_from(p: &Params, u: &Units, walls: Walls, pairs: bool) -> Result<World, ConfigError> {
+    let g_red = p.gravity * u.time * u.time / u.length;
+    let (st, ct) = p.tilt_deg.to_radians().sin_cos();
+    let (sa, ca) = p.tilt_azimuth_deg.to_radians().sin_cos();
+    let gravity = -g_red * DVec3::new(st * ca, st * sa, ct);
+    let driven = p.frequency > 0.0 && p.gamma > 0.0;
+    let omega_si = TAU * p.frequency;
+    let (amp, omega) = if driven {
+        (
+            p.gamma * p.gravity / (omega_si * omega_si) / p.diameter,
+            omega_si * u.time,
+        )
+    } else {
+        (
+            0.0,
+            if p.frequency > 0.0 {
+                omega_si * u.time
+            } else {
+                0.0
+            },
+        )
+    };
+    let period = if p.frequency > 0.0 {
+        1.0 / (p.frequency * u.time)
+    } else {
+        1.0
+    };
+    if walls.sides && p.box_gap <= 1.0 && gravity.y != 0.0 {
+        return Err(out_of_range(
+            "tilt_azimuth_deg",
+            p.tilt_azimuth_deg,
+            "0 or 180 when box_gap = 1 (a ball pressed onto both sidewalls cannot be simulated)",
+        ));
+    }
+    if walls.lid && p.box_height <= 1.0 + 2.0 * amp {
+        return Err(out_of_range(
+            "box_height",
+            p.box_height,
+            &format!("> {:.4} diameters (1 + 2 A/d)", 1.0 + 2.0 * amp),
+        ));
+    }
+    let v_scale = (g_red * 1.0).sqrt();
+    let restitution = |e: f64| Restitution {
+        e_min: e,
+        law: p.restitution_law,
+        v_scale,
+    };
+    let e_wall = p.restitution_wall.unwrap_or(p.restitution);
+    let beta_wall = p.beta0_wall.unwrap_or(p.beta0);
+    Ok(World {
+        radius: 0.5,
+        gravity,
+        container: Container {
+            width: p.box_width,
+            gap: p.box_gap,
+            height: p.box_height,
+            walls,
+            amp,
+            omega,
+        },
+        ball: Material {
+            restitution: restitution(p.restitution),
+            mu: p.mu_ball,
+            beta0: p.beta0,
+        },
+        wall: Material {
+            restitution: restitution(e_wall),
+            mu: p.mu_wall,
+            beta0: beta_wall,
+        },
+        bottom: Material {
+            restitution: restitution(e_wall),
+            mu: p.mu_bottom.unwrap_or(p.mu_wall),
+            beta0: beta_wall,
+        },
+        tc: TcModel {
+            tc: p.tc / u.time,
+            scope: p.tc_scope,
+            tangential: p.tc_tangential,
+        },
+        v_floor: p.min_recoil_speed / u.velocity(),
+        max_event_rate: p.max_event_rate * u.time,
+        root_tol: p.plate_root_tol * period,
+        position_correction: p.position_correction,
+        pairs,
+        cell_factor: p.cell_factor,
+        period,
+    })
+}
+
+fn check_inside(world: &World, r: DVec3) -> Result<(), ConfigError> {
+    let c = &world.container;
+    let rad = world.radius;
+    let bad = |axis: &str, lo: f64, hi: f64, v: f64| ConfigError::OutOfRange {
+        key: "initial_position",
+        value: format!("{axis} = {v} d"),
+        allowed: format!(
+            "{axis} in [{lo}, {hi}] d (the ball must start inside the box, clear of the walls)"
+        ),
+    };
+    if c.walls.ends && !(rad..=c.width - rad).contains(&r.x) {
+        return Err(bad("x", rad, c.width - rad, r.x));
+    }
+    if c.walls.sides && !(rad..=c.gap - rad).contains(&r.y) {
+        return Err(bad("y", rad, c.gap - rad, r.y));
+    }
+    let top = if c.walls.lid {
+        c.height - rad
+    } else {
+        f64::INFINITY
+    };
+    if !(rad..=top).contains(&r.z) {
+        return Err(bad("z", rad, top, r.z));
+    }
+    Ok(())
+}
+
+/// Balls on a square lattice in x-z (spacing 1.1 d, small jitter, random y in the gap), rows
+/// from just above the plate's highest position upward.
+fn layered_lattice(world: &World, n: usize, rng: &mut SimRng) -> Result<Vec<DVec3>, ConfigError> {
+    let c = &world.container;
+    let rad = world.radius;
+    let spacing = 1.1;
+    let jitter = 0.02;
+    let per_row = (((c.width - 2.0 * rad - 2.0 * jitter) / spacing).floor() as usize) + 1;
+    let z0 = c.amp + rad + jitter + 0.01;
+    let z_top = c.height - c.amp - rad - jitter;
+    let rows = if z_top >= z0 {
+        ((z_top - z0) / spacing).floor() as usize + 1
+    } else {
+        0
+    };
+    let capacity = per_row * rows;
+    if n > capacity {
+        return Err(ConfigError::DoesNotFit(format!(
+            "`n` = {n}: at most {capacity} spheres fit the {} d x {} d box on the starting lattice \
+             ({per_row} per row, {rows} rows)",
+            c.width, c.height
+        )));
+    }
+    let x_span = (per_row - 1) as f64 * spacing;
+    let x0 = 0.5 * (c.width - x_span);
+    let y_free = (c.gap - 2.0 * rad).max(0.0);
+    Ok((0..n)
+        .map(|k| {
+            let (row, col) = (k / per_row, k % per_row);
+            let jx = jitter * (2.0 * rng.random::<f64>() - 1.0);
+            let jz = jitter * (2.0 * rng.random::<f64>() - 1.0);
+            DVec3::new(
+                x0 + col as f64 * spacing + jx,
+                rad + y_free * rng.random::<f64>(),
+                z0 + row as f64 * spacing + jz,
+            )
+        })
+        .collect())
+}
+
+/// Balls on a cubic lattice filling a box (cooling), with small jitter.
+fn cubic_lattice(world: &World, n: usize, rng: &mut SimRng) -> Result<Vec<DVec3>, ConfigError> {
+    let c = &world.container;
+    let rad = world.radius;
+    let k = (n as f64).cbrt().ceil() as usize;
+    let spacing = |l: f64| (l - 2.0 * rad) / (k as f64);
+    let (sx, sy, sz) = (spacing(c.width), spacing(c.gap), spacing(c.height));
+    let s_min = sx.min(sy).min(sz);
+    if s_min < 1.001 {
+        return Err(ConfigError::DoesNotFit(format!(
+            "`n` = {n}: does not fit the {:.3} d cubic box on the starting lattice (spacing {s_min:.4} d < 1)",
+            c.width
+        )));
+    }
+    let jitter = 0.25 * (s_min - 1.0).min(1.0);
+    let mut out = Vec::with_capacity(n);
+    'fill: for iz in 0..k {
+        for iy in 0..k {
+            for ix in 0..k {
+                if out.len() == n {
+                    break 'fill;
+                }
+                let mut j = || jitter * (2.0 * rng.random::<f64>() - 1.0);
+                out.push(DVec3::new(
+                    rad + (ix as f64 + 0.5) * sx + j(),
+                    rad + (iy as f64 + 0.5) * sy + j(),
+                    rad + (iz as f64 + 0.5) * sz + j(),
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn random_velocities(
+    positions: Vec<DVec3>,
+    p: &Params,
+    u: &Units,
+    rng: &mut SimRng,
+) -> Vec<ParticleState> {
+    let sv = p.initial_speed / u.velocity();
+    let sw = p.initial_spin_rms * u.time;
+    let mut gauss3 = |s: f64| {
+        let x: f64 = rng.sample(StandardNormal);
+        let y: f64 = rng.sample(StandardNormal);
+        let z: f64 = rng.sample(StandardNormal);
+        s * DVec3::new(x, y, z)
+    };
+    positions
+        .into_iter()
+        .map(|r| ParticleState {
+            r,
+            v: gauss3(sv),
+            w: gauss3(sw),
+        })
+        .collect()
+}
