@@ -288,14 +288,19 @@ impl Oscillator {
                 if hb > 0.0 {
                     continue;
                 }
-                if hb.abs() <= GRAZE_GAP && db.abs() < GRAZE_SPEED {
-                    continue; // tangency at the end of a decreasing piece: zero-impulse graze
-                }
                 let ha = gap.h(a);
                 if ha <= 0.0 {
                     return Some(a); // round-off overlap while approaching: collide now
                 }
-                return Some(safe_newton(dh1, a, b, true, self.tol));
+                let root = safe_newton(dh1, a, b, true, self.tol);
+                // A tangency (the piece ends at a minimum of h at round-off depth, and the
+                // approach speed at the root is zero to round-off) gives no impulse: skip it.
+                // The approach speed is judged at the root, not at the minimum, where h' = 0
+                // by construction (physics.md §3.5, "Grazing").
+                if hb >= -GRAZE_GAP && db.abs() < GRAZE_SPEED && gap.dh(root).abs() < GRAZE_SPEED {
+                    continue;
+                }
+                return Some(root);
             }
             dp = dq;
         }
