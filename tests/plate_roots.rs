@@ -18,7 +18,12 @@ const LEVEL: f64 = 0.5;
 
 fn paper_osc() -> Oscillator {
     let omega = TAU * 0.63855;
-    Oscillator { amp: 20.0 / (omega * omega), omega, g: 1.0, tol: 1e-13 * TAU / omega }
+    Oscillator {
+        amp: 20.0 / (omega * omega),
+        omega,
+        g: 1.0,
+        tol: 1e-13 * TAU / omega,
+    }
 }
 
 /// Independent gap evaluation (plate side), relative to the state at s = 0, without cancellation.
@@ -33,16 +38,28 @@ impl RefGap {
     fn new(o: Oscillator, z: f64, w: f64, ph: f64, touching: bool) -> RefGap {
         let surf = LEVEL + o.amp * ph.sin();
         let h0 = if touching { 0.0 } else { z - surf };
-        RefGap { h0, w0: w - o.amp * o.omega * ph.cos(), o, ph }
+        RefGap {
+            h0,
+            w0: w - o.amp * o.omega * ph.cos(),
+            o,
+            ph,
+        }
     }
     fn h(&self, s: f64) -> f64 {
         let x = self.o.omega * s;
-        let sxm = if x.abs() < 1e-3 { -x * x * x / 6.0 + x.powi(5) / 120.0 } else { x.sin() - x };
+        let sxm = if x.abs() < 1e-3 {
+            -x * x * x / 6.0 + x.powi(5) / 120.0
+        } else {
+            x.sin() - x
+        };
         let cm1 = -2.0 * (0.5 * x).sin().powi(2);
-        self.h0 + self.w0 * s - 0.5 * self.o.g * s * s - self.o.amp * (self.ph.sin() * cm1 + self.ph.cos() * sxm)
+        self.h0 + self.w0 * s
+            - 0.5 * self.o.g * s * s
+            - self.o.amp * (self.ph.sin() * cm1 + self.ph.cos() * sxm)
     }
     fn dh(&self, s: f64) -> f64 {
-        self.w0 - self.o.g * s + self.o.amp * self.o.omega * (self.ph.cos() - (self.ph + self.o.omega * s).cos())
+        self.w0 - self.o.g * s
+            + self.o.amp * self.o.omega * (self.ph.cos() - (self.ph + self.o.omega * s).cos())
     }
 }
 
@@ -56,7 +73,11 @@ fn brute_first_root(g: &RefGap, s_max: f64, focus: Option<f64>) -> Option<f64> {
     let n = 200_000;
     let (l0, l1) = (1e-14f64.ln(), s_max.ln());
     for k in 0..n {
-        pts.push((l0 + (l1 - l0) * k as f64 / (n - 1) as f64).exp().min(s_max));
+        pts.push(
+            (l0 + (l1 - l0) * k as f64 / (n - 1) as f64)
+                .exp()
+                .min(s_max),
+        );
         pts.push((s_max * k as f64 / (n - 1) as f64).min(s_max));
     }
     if let Some(f) = focus {
@@ -137,8 +158,13 @@ fn starts_right_after_a_plate_collision(count: usize) {
             1 => (surf + surf.abs() * f64::EPSILON, false),
             _ => (surf - surf.abs() * f64::EPSILON, false),
         };
-        let got = o.first_contact(Side::Plate, LEVEL, z, w, ph, touching).expect("a free particle lands");
-        assert!(got > 0.0, "re-detected the contact just processed (phase {ph}, w_rel {w_rel:e})");
+        let got = o
+            .first_contact(Side::Plate, LEVEL, z, w, ph, touching)
+            .expect("a free particle lands");
+        assert!(
+            got > 0.0,
+            "re-detected the contact just processed (phase {ph}, w_rel {w_rel:e})"
+        );
         check(&o, z, w, ph, touching, None, "after contact");
     }
 }
@@ -174,7 +200,10 @@ fn constructed_near_grazing_contacts(count: usize) {
         tested += 1;
         check(&o, z0, w0, ph0, false, Some(s_star), "near grazing");
     }
-    assert!(tested >= count / 4, "only {tested} constructed cases were decidable");
+    assert!(
+        tested >= count / 4,
+        "only {tested} constructed cases were decidable"
+    );
 }
 
 #[test]

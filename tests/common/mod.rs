@@ -16,12 +16,20 @@ pub fn setup(name: &str, sets: &[&str]) -> Setup {
         let (k, v) = parse_set(s).expect("valid --set");
         t.insert(k, v);
     }
-    let p = (info.defaults)().with_overrides(&t).expect("valid overrides");
+    let p = (info.defaults)()
+        .with_overrides(&t)
+        .expect("valid overrides");
     scene::build(info, &p).expect("scene builds")
 }
 
 pub fn options(duration_s: f64, frame_rate: f64) -> RunOptions {
-    RunOptions { duration_s, frame_rate, samples: false, progress: false, stop: Arc::new(AtomicBool::new(false)) }
+    RunOptions {
+        duration_s,
+        frame_rate,
+        samples: false,
+        progress: false,
+        stop: Arc::new(AtomicBool::new(false)),
+    }
 }
 
 /// Run and return the summary; panics if the run failed.
