@@ -45,8 +45,10 @@ pub struct Particle {
     cell: [i32; 3],
     /// Set right after a wall collision that put it exactly onto that wall.
     touching: Option<WallId>,
-    /// Cached next wall contact (absolute time within the clock, wall).
-    own: Option<(f64, WallId)>,
+    /// Cached next wall contact (absolute time within the clock, wall, exact). Not exact: the
+    /// time the ball enters the plate's band of motion, before which no plate contact is
+    /// possible; the exact plate root is searched only then (most trajectories change before).
+    own: Option<(f64, WallId, bool)>,
     /// Cached next cell crossing (time, axis, direction).
     cross: Option<(f64, u8, i8)>,
     /// Events since the last run-away check.
@@ -132,6 +134,9 @@ pub enum SimError {
 
 /// Events between run-away checks.
 const CHECK_EVERY: u64 = 1 << 14;
+/// A ball more than this above the plate's highest reach gets a band-entry bound instead of an
+/// exact plate root.
+const PLATE_BAND_MARGIN: f64 = 0.01;
 /// How far outside the container a centre may be before it counts as an escape.
 const ESCAPE_TOL: f64 = 1e-6;
 
@@ -399,58 +404,70 @@ impl Simulation {
         let c = self.world.container;
         let g = self.world.gravity;
         let rad = self.world.radius;
-        let mut best: Option<(f64, WallId)> = None;
-        let mut consider = |s: Option<f64>, w: WallId| {
+        let mut best: Option<(f64, WallId, bool)> = None;
+        let mut consider = |s: Option<f64>, w: WallId, exact: bool| {
             if let Some(s) = s {
-                if best.is_none_or(|(b, _)| s < b) {
-                    best = Some((s, w));
+                if best.is_none_or(|(b, _, _)| s < b) {
+                    best = Some((s, w, exact));
                 }
             }
         };
         if c.walls.ends {
-            consider(quadratic_gap_time(p.r.x - rad, p.v.x, g.x), WallId::EndLeft);
             consider(
-                quadratic_gap_time(c.width - rad - p.r.x, -p.v.x, -g.x),
-                WallId::EndRight,
+                quadratic_gap_time(p.r.x - rad, p.v.x, g.x),
+                WallId::EndLeft,
+                true,
             );
+            let s = quadratic_gap_time(c.width - rad - p.r.x, -p.v.x, -g.x);
+            consider(s, WallId::EndRight, true);
         }
         if c.walls.sides {
             consider(
                 quadratic_gap_time(p.r.y - rad, p.v.y, g.y),
                 WallId::SideFront,
+                true,
             );
-            consider(
-                quadratic_gap_time(c.gap - rad - p.r.y, -p.v.y, -g.y),
-                WallId::SideBack,
-            );
+            let s = quadratic_gap_time(c.gap - rad - p.r.y, -p.v.y, -g.y);
+            consider(s, WallId::SideBack, true);
         }
         let phase = self.phase(p.t);
         match &self.osc {
             Some(osc) => {
-                let touching = p.touching == Some(WallId::Bottom);
-                consider(
-                    osc.first_contact(Side::Plate, rad, p.r.z, p.v.z, phase, touching),
-                    WallId::Bottom,
-                );
+                let top = rad + c.amp;
+                if p.r.z - top > PLATE_BAND_MARGIN {
+                    // Far above the plate's reach: only the time of entering its band; the
+                    // exact root is searched then, if the trajectory has not changed before.
+                    let level = top + 0.5 * PLATE_BAND_MARGIN;
+                    consider(
+                        quadratic_gap_time(p.r.z - level, p.v.z, g.z),
+                        WallId::Bottom,
+                        false,
+                    );
+                } else {
+                    let touching = p.touching == Some(WallId::Bottom);
+                    let s = osc.first_contact(Side::Plate, rad, p.r.z, p.v.z, phase, touching);
+                    consider(s, WallId::Bottom, true);
+                }
                 if c.walls.lid {
                     let touching = p.touching == Some(WallId::Lid);
-                    consider(
-                        osc.first_contact(Side::Lid, c.height - rad, p.r.z, p.v.z, phase, touching),
-                        WallId::Lid,
-                    );
+                    let level = c.height - rad;
+                    let s = osc.first_contact(Side::Lid, level, p.r.z, p.v.z, phase, touching);
+                    consider(s, WallId::Lid, true);
                 }
             }
             None => {
-                consider(quadratic_gap_time(p.r.z - rad, p.v.z, g.z), WallId::Bottom);
+                consider(
+                    quadratic_gap_time(p.r.z - rad, p.v.z, g.z),
+                    WallId::Bottom,
+                    true,
+                );
                 if c.walls.lid {
-                    consider(
-                        quadratic_gap_time(c.height - rad - p.r.z, -p.v.z, -g.z),
-                        WallId::Lid,
-                    );
+                    let s = quadratic_gap_time(c.height - rad - p.r.z, -p.v.z, -g.z);
+                    consider(s, WallId::Lid, true);
                 }
             }
         }
-        self.particles[i].own = best.map(|(s, w)| (p.t + s, w));
+        self.particles[i].own = best.map(|(s, w, exact)| (p.t + s, w, exact));
     }
 
     /// Recompute the cached next cell crossing of particle `i`, from its state now.
@@ -480,9 +497,13 @@ impl Simulation {
         let p = self.particles[i];
         let mut best_t = f64::INFINITY;
         let mut best = None;
-        if let Some((t, w)) = p.own {
+        if let Some((t, w, exact)) = p.own {
             best_t = t;
-            best = Some(EventKind::Wall(w));
+            best = Some(if exact {
+                EventKind::Wall(w)
+            } else {
+                EventKind::Recheck
+            });
         }
         if let Some((t, axis, dir)) = p.cross {
             if t < best_t {
@@ -589,6 +610,12 @@ impl Simulation {
                     self.pair_collision(i, j as usize, sink)?;
                 }
                 EventKind::Wall(w) => self.wall_collision(i, w, sink)?,
+                EventKind::Recheck => {
+                    self.stream(i, self.now);
+                    self.refresh_own(i);
+                    self.predict(i);
+                    continue;
+                }
                 EventKind::Cell { axis, dir } => self.cell_crossing(i, axis as usize, dir)?,
             }
             self.processed += 1;

@@ -18,6 +18,8 @@ pub enum EventKind {
         count_j: u32,
     },
     Wall(WallId),
+    /// No collision: re-predict the wall contacts (the ball has entered the plate's band).
+    Recheck,
     /// Leaving the current cell along `axis` (0..3) in direction `dir` (+1 or -1).
     Cell {
         axis: u8,
