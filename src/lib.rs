@@ -6,10 +6,12 @@
 //! units), [`run`] (schedule, observers, summary). The engine does no I/O; everything it does
 //! leaves through sinks and observers.
 
+pub mod analysis;
 pub mod cli;
 pub mod config;
 pub mod engine;
 pub mod physics;
 pub mod predict;
+pub mod record;
 pub mod run;
 pub mod scene;
