@@ -49,10 +49,10 @@ pub struct RunArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
     /// Run length in drive cycles.
-    #[arg(long, conflicts_with = "duration")]
+    #[arg(long, conflicts_with = "duration", allow_negative_numbers = true)]
     pub cycles: Option<u64>,
     /// Run length in simulated seconds.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Write the JSON summary here (otherwise it goes to stdout).
     #[arg(long, value_name = "PATH.json")]

@@ -1,0 +1,224 @@
+//! The command line: bad input is refused with one clear line naming the problem, non-zero exit,
+//! no panic and no output file; good input works and writes what was asked.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sidewall"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sidewall-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// (arguments, text the error line must contain)
+fn bad_inputs() -> Vec<(Vec<String>, &'static str)> {
+    let malformed = tmp("malformed.toml");
+    std::fs::write(&malformed, "mu_wall = = 0.1\n").unwrap();
+    let unknown_in_file = tmp("unknown.toml");
+    std::fs::write(&unknown_in_file, "mu_wal = 0.1\n").unwrap();
+    let existing = tmp("existing.json");
+    std::fs::write(&existing, "{}").unwrap();
+    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let with = |v: &[&str], p: &PathBuf| {
+        let mut a = s(v);
+        a.push(p.display().to_string());
+        a
+    };
+    vec![
+        (s(&["run", "nosuch"]), "unknown scene `nosuch`"),
+        (
+            s(&["run", "monolayer", "--set", "foo=1"]),
+            "unknown key `foo`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "mu_wal=0.1"]),
+            "did you mean `mu_wall`",
+        ),
+        (s(&["run", "monolayer", "--set", "n=abc"]), "`n`"),
+        (s(&["run", "monolayer", "--set", "n=-5"]), "`n`"),
+        (s(&["run", "monolayer", "--set", "n=0"]), "`n`"),
+        (
+            s(&["run", "monolayer", "--set", "restitution=nan"]),
+            "`restitution`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "diameter=inf"]),
+            "`diameter`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "diameter=-1"]),
+            "`diameter`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "restitution=1.5"]),
+            "`restitution`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "restitution=0"]),
+            "`restitution`",
+        ),
+        (s(&["run", "monolayer", "--set", "beta0=2"]), "`beta0`"),
+        (s(&["run", "monolayer", "--set", "beta0=-1.5"]), "`beta0`"),
+        (
+            s(&["run", "monolayer", "--set", "mu_wall=-0.1"]),
+            "`mu_wall`",
+        ),
+        (s(&["run", "monolayer", "--set", "mu_ball=-1"]), "`mu_ball`"),
+        (
+            s(&["run", "monolayer", "--set", "box_gap=0.9"]),
+            "`box_gap`",
+        ),
+        (s(&["run", "monolayer", "--set", "n=100000"]), "`n`"),
+        (
+            s(&[
+                "run",
+                "single",
+                "--set",
+                "initial_position=[0.0384,0.0001,0.016]",
+            ]),
+            "`initial_position`",
+        ),
+        (s(&["run", "single", "--set", "n=2"]), "`n`"),
+        (s(&["run", "monolayer", "--set", "gamma=-1"]), "`gamma`"),
+        (
+            s(&["run", "monolayer", "--set", "frequency=0"]),
+            "`frequency`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "frequency=-50"]),
+            "`frequency`",
+        ),
+        (s(&["run", "monolayer", "--cycles", "0"]), "cycles"),
+        (s(&["run", "monolayer", "--duration", "-1"]), "duration"),
+        (s(&["run", "monolayer", "--set", "tc=-1e-4"]), "`tc`"),
+        (
+            s(&["run", "monolayer", "--set", "gravity=-9.81"]),
+            "`gravity`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "tilt_deg=90"]),
+            "`tilt_deg`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "restitution_law=fast"]),
+            "`restitution_law`",
+        ),
+        (s(&["run", "monolayer", "--set", "phases=0"]), "`phases`"),
+        (
+            s(&[
+                "run",
+                "monolayer",
+                "--set",
+                "band_lo=12",
+                "--set",
+                "band_hi=11",
+            ]),
+            "`band_lo`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "restitution"]),
+            "expected KEY=VALUE",
+        ),
+        (s(&["run", "cooling", "--cycles", "10"]), "not driven"),
+        (
+            s(&["run", "cooling", "--set", "restitution_law=velocity"]),
+            "`restitution_law`",
+        ),
+        (
+            with(&["run", "monolayer", "--config"], &malformed),
+            "not valid TOML",
+        ),
+        (
+            with(&["run", "monolayer", "--config"], &unknown_in_file),
+            "unknown key `mu_wal`",
+        ),
+        (
+            with(&["run", "monolayer", "--config"], &tmp("missing.toml")),
+            "cannot read scene file",
+        ),
+        (
+            s(&[
+                "run",
+                "monolayer",
+                "--cycles",
+                "1",
+                "--summary",
+                "/nonexistent-dir/x.json",
+            ]),
+            "does not exist",
+        ),
+        (
+            with(
+                &["run", "monolayer", "--cycles", "1", "--summary"],
+                &existing,
+            ),
+            "already exists",
+        ),
+    ]
+}
+
+#[test]
+fn bad_input_is_refused_clearly() {
+    let cases = bad_inputs();
+    assert!(cases.len() >= 25);
+    for (args, needle) in cases {
+        let out = bin().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+        assert!(
+            stderr.contains(needle),
+            "{args:?}: stderr does not say `{needle}`: {stderr}"
+        );
+        let lines: Vec<_> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{args:?}: expected one line, got: {stderr}");
+        assert!(stdout.is_empty(), "{args:?}: printed output: {stdout}");
+    }
+    // Nothing was written for the refused runs.
+    assert_eq!(std::fs::read_to_string(tmp("existing.json")).unwrap(), "{}");
+}
+
+#[test]
+fn good_runs_write_their_summary() {
+    let out_path = tmp("single.json");
+    let _ = std::fs::remove_file(&out_path);
+    let out = bin()
+        .args(["run", "single", "--cycles", "20", "--quiet", "--summary"])
+        .arg(&out_path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
+    assert_eq!(v["scene"], "single");
+    assert_eq!(v["parameters"]["mu_wall"], 0.4);
+    assert!(v["final_state"]["position"].is_array());
+    assert!(v["events"]["ball_sidewall"].as_u64().unwrap() > 0);
+    // --print-config round-trips through --config.
+    let printed = bin()
+        .args(["run", "monolayer", "--print-config", "--set", "mu_wall=0.2"])
+        .output()
+        .unwrap();
+    let cfg = tmp("printed.toml");
+    std::fs::write(&cfg, &printed.stdout).unwrap();
+    let again = bin()
+        .args(["run", "monolayer", "--print-config", "--config"])
+        .arg(&cfg)
+        .output()
+        .unwrap();
+    assert_eq!(printed.stdout, again.stdout);
+    assert!(String::from_utf8_lossy(&printed.stdout).contains("mu_wall = 0.2"));
+    let scenes = bin().arg("scenes").output().unwrap();
+    for name in ["monolayer", "single", "plate", "cooling"] {
+        assert!(String::from_utf8_lossy(&scenes.stdout).contains(name));
+    }
+}
