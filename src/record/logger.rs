@@ -83,11 +83,16 @@ pub(crate) fn open_stream(
     if sinks.is_empty() {
         return Err(RecordError::NoDestination);
     }
-    RecordingStreamBuilder::new(application_id(setup.scene))
+    let rec = RecordingStreamBuilder::new(application_id(setup.scene))
         .recording_name(format!("{} seed {}", setup.scene, setup.params.seed))
         .with_blueprint(super::blueprint_for(setup.kind))
         .set_sinks(sinks)
-        .map_err(|e| RecordError::Start(e.to_string()))
+        .map_err(|e| RecordError::Start(e.to_string()))?;
+    // Wall-clock time means nothing for a simulation and costs bytes on every row; `sim_time`
+    // is the only timeline.
+    rec.set_log_time_enabled(false);
+    rec.set_log_tick_enabled(false);
+    Ok(rec)
 }
 
 /// Start the logger thread.

@@ -3,7 +3,7 @@
 //! (`inspect`, CSV export of the events).
 //!
 //! Owns everything that touches `rerun`; no other module imports it. The simulation thread only
-//! converts engine records into owned plain-data [`Msg`]s and sends them over a bounded channel
+//! converts engine records into owned plain-data messages and sends them over a bounded channel
 //! (back-pressure: the simulation waits rather than dropping anything) to the `sidewall-logger`
 //! thread, which owns the `RecordingStream` and its `sim_time` timeline.
 //!
