@@ -368,7 +368,11 @@ mod tests {
             (1.51, 0.4736, 0.7886),
             (1.5, 0.4760, 0.7966),
             (1.3, 0.5349, 0.9845),
-            (1.0, 0.7071, 1.4142),
+            (
+                1.0,
+                std::f64::consts::FRAC_1_SQRT_2,
+                std::f64::consts::SQRT_2,
+            ),
         ] {
             let (ga, gb) = unit_variance_constants(alpha);
             assert!((ga - a).abs() < 1e-4, "alpha {alpha}: a {ga}");

@@ -282,7 +282,6 @@ struct Folded {
     inv_w: f64,
     /// E_1 (first |v| edge).
     first: f64,
-    w: f64,
     m: usize,
     centred: bool,
     half: usize,
@@ -317,7 +316,6 @@ impl Folded {
             ln_edge,
             inv_w: 1.0 / w,
             first,
-            w,
             m,
             centred,
             half,
@@ -372,6 +370,12 @@ pub fn simulate_fast(
     // 1 / ln(1 - p) for the geometric inversion (p = 1: every iteration is a kick).
     let inv_ln_q = if p < 1.0 { 1.0 / (1.0 - p).ln() } else { 0.0 };
     let (d1, d2, d4) = (1.0 - r, 1.0 - r * r, 1.0 - r.powi(4));
+    // ln E_j / gamma for the |v| edges.
+    let lg: Vec<f64> = folded
+        .as_ref()
+        .filter(|_| gamma > 0.0)
+        .map(|f| f.ln_edge.iter().map(|x| x * inv_gamma).collect())
+        .unwrap_or_default();
     let mut left = iterations;
     while left > 0 {
         let g: f64 = rng.sample(StandardNormal);
@@ -425,16 +429,19 @@ pub fn simulate_fast(
             }
             continue;
         }
-        let ln_e = e.ln();
-        // K(E_j) capped at L.
+        // In units of gamma: the run reaches |v| = E_j after t_j = (ln|g| - ln E_j) / gamma
+        // iterations, so K(E_j) = floor(t_j) + 1 for t_j >= 0, capped at L.
+        let te = e.ln() * inv_gamma;
         let k_at = |j: usize| -> u64 {
-            let d = ln_e - f.ln_edge[j];
+            let d = te - lg[j];
             if d < 0.0 {
                 0
             } else {
-                ((d * inv_gamma) as u64).saturating_add(1).min(l)
+                (d as u64).saturating_add(1).min(l)
             }
         };
+        // Histogram bin of |v|-bin j: base + j (v >= 0) or base - j (v < 0).
+        let (base, down) = (f.index(0, neg), neg);
         let mut j = top;
         let mut prev = 0;
         if top == f.m {
@@ -446,16 +453,17 @@ pub fn simulate_fast(
             }
             j = f.m - 1;
         }
+        let counts = &mut hist.counts;
         while prev < l {
             let cur = if j == 0 { l } else { k_at(j) };
-            hist.counts[f.index(j, neg)] += cur - prev;
+            let idx = if down { base - j } else { base + j };
+            counts[idx] += cur - prev;
             prev = cur;
             if j == 0 {
                 break;
             }
             j -= 1;
         }
-        debug_assert!(f.w > 0.0, "positive bin width");
     }
     Ok(())
 }
@@ -706,7 +714,7 @@ mod tests {
     fn exact_probabilities_sum_to_one_and_match_moments() {
         for gamma in [0.0, 0.005, 0.01, 0.05] {
             let p = 0.01;
-            let axis = Axis::centred(0.0005, 20_000).unwrap(); // |v| < 10.00025, w = 5e-4
+            let axis = Axis::centred(0.002, 5_000).unwrap(); // |v| < 10.001, w = 2e-3
             let edges = axis.edges();
             let ex = exact_bin_probabilities(gamma, p, &edges);
             let total = ex.below + ex.above + ex.bins.iter().sum::<f64>();
@@ -715,7 +723,7 @@ mod tests {
             let (mut m2, mut m4) = (0.0, 0.0);
             for (i, &q) in ex.bins.iter().enumerate() {
                 let c: f64 = 0.5 * (edges[i] + edges[i + 1]);
-                m2 += q * (c * c + 0.0005f64.powi(2) / 12.0);
+                m2 += q * (c * c + 0.002f64.powi(2) / 12.0);
                 m4 += q * c.powi(4);
             }
             let (w2, w4) = (exact_second_moment(gamma, p), exact_fourth_moment(gamma, p));
