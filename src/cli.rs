@@ -24,8 +24,87 @@ pub struct Cli {
 pub enum Command {
     /// List the scenes.
     Scenes,
-    /// Run a scene and write its summary.
+    /// Run a scene: write its summary and (by default) a Rerun recording.
     Run(RunArgs),
+    /// Continue a run from a checkpoint written with --checkpoint-every.
+    Resume(ResumeArgs),
+    /// Read a recording back: entities, time range, frames, collision counts per kind.
+    Inspect(InspectArgs),
+}
+
+/// What to record and where (shared by `run` and `resume`).
+#[derive(Debug, Args, Clone)]
+pub struct OutputArgs {
+    /// Recording to write (default: recordings/SCENE-seedSEED.rrd).
+    #[arg(long, value_name = "PATH.rrd")]
+    pub out: Option<PathBuf>,
+    /// Do not write a recording.
+    #[arg(long, conflicts_with_all = ["out", "connect"])]
+    pub no_record: bool,
+    /// Recorded frames per simulated second.
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 1000.0,
+        allow_negative_numbers = true
+    )]
+    pub frame_rate: f64,
+    /// Log every collision (`all`) or none (`none`).
+    #[arg(long, value_enum, default_value_t = LogEvents::All)]
+    pub log_events: LogEvents,
+    /// Also stream to a running Rerun viewer (default address, or ADDR / URL).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
+    pub connect: Option<String>,
+    /// Write the JSON summary here (otherwise it goes to stdout).
+    #[arg(long, value_name = "PATH.json")]
+    pub summary: Option<PathBuf>,
+    /// Write a checkpoint every N cycles (see --checkpoint).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub checkpoint_every: u64,
+    /// Checkpoint file (default: recordings/SCENE-seedSEED.ckpt.toml).
+    #[arg(long, value_name = "PATH")]
+    pub checkpoint: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogEvents {
+    All,
+    None,
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct ResumeArgs {
+    /// The checkpoint file.
+    pub checkpoint_file: PathBuf,
+    /// New end of the run in cycles (default: the original run's end).
+    #[arg(long, conflicts_with = "duration", allow_negative_numbers = true)]
+    pub cycles: Option<u64>,
+    /// New end of the run in simulated seconds.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct InspectArgs {
+    /// The recording.
+    pub file: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Export every logged collision to this CSV file (t,kind,i,j,x,y,z,v_n,e,beta,tc).
+    #[arg(long, value_name = "PATH.csv")]
+    pub events: Option<PathBuf>,
+    /// Overwrite an existing CSV file.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Which scene, with which parameters.
@@ -54,18 +133,11 @@ pub struct RunArgs {
     /// Run length in simulated seconds.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    /// Write the JSON summary here (otherwise it goes to stdout).
-    #[arg(long, value_name = "PATH.json")]
-    pub summary: Option<PathBuf>,
     /// Print the resolved configuration (TOML, with units) and exit.
     #[arg(long)]
     pub print_config: bool,
-    /// No progress bar.
-    #[arg(long, short)]
-    pub quiet: bool,
-    /// Overwrite existing output files.
-    #[arg(long)]
-    pub force: bool,
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// Resolve the scene and its parameters: defaults, then the scene file, then `--set`, then
@@ -93,8 +165,12 @@ pub fn resolve_scene(args: &SceneArgs) -> Result<Setup, ConfigError> {
 }
 
 /// Check the run-length flags.
-pub fn validate_run_length(args: &RunArgs, setup: &Setup) -> Result<(), ConfigError> {
-    if let Some(c) = args.cycles {
+pub fn validate_run_length(
+    cycles: Option<u64>,
+    duration: Option<f64>,
+    setup: &Setup,
+) -> Result<(), ConfigError> {
+    if let Some(c) = cycles {
         if c == 0 {
             return Err(ConfigError::OutOfRange {
                 key: "cycles",
@@ -109,7 +185,7 @@ pub fn validate_run_length(args: &RunArgs, setup: &Setup) -> Result<(), ConfigEr
             )));
         }
     }
-    if let Some(d) = args.duration {
+    if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
             return Err(ConfigError::OutOfRange {
                 key: "duration",
@@ -117,6 +193,17 @@ pub fn validate_run_length(args: &RunArgs, setup: &Setup) -> Result<(), ConfigEr
                 allowed: "a finite number > 0 (seconds)".into(),
             });
         }
+    }
+    Ok(())
+}
+
+/// Check the output flags.
+pub fn validate_output(o: &OutputArgs) -> Result<(), ConfigError> {
+    if !(o.frame_rate.is_finite() && o.frame_rate > 0.0) {
+        return Err(ConfigError::Invalid(format!(
+            "--frame-rate {}: must be a finite number of frames per simulated second > 0",
+            o.frame_rate
+        )));
     }
     Ok(())
 }

@@ -9,9 +9,17 @@ use std::sync::Arc;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 
-use sidewall::cli::{resolve_scene, validate_run_length, Cli, Command, RunArgs};
-use sidewall::run::{run, RunOptions, Summary};
-use sidewall::scene::SCENES;
+use std::collections::BTreeMap;
+
+use sidewall::checkpoint::Checkpoint;
+use sidewall::cli::{
+    resolve_scene, validate_output, validate_run_length, Cli, Command, InspectArgs, LogEvents,
+    OutputArgs, ResumeArgs, RunArgs,
+};
+use sidewall::engine::Simulation;
+use sidewall::record::{RecordConfig, Recorder};
+use sidewall::run::{run_sim, Observer, RunOptions, Schedule, Summary};
+use sidewall::scene::{Setup, SCENES};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -27,12 +35,24 @@ fn main() -> ExitCode {
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Scenes => {
-            for s in SCENES {
-                println!("{:<10} {}", s.name, s.summary);
-            }
+            let list: String = SCENES
+                .iter()
+                .map(|s| format!("{:<10} {}\n", s.name, s.summary))
+                .collect();
+            print_out(&list)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Run(args) => run_command(&args),
+        Command::Resume(args) => resume_command(&args),
+        Command::Inspect(args) => inspect_command(&args),
+    }
+}
+
+/// Print to stdout; a closed pipe (`| head`) is not an error.
+fn print_out(text: &str) -> Result<()> {
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
     }
 }
 
@@ -80,24 +100,212 @@ fn run_command(args: &RunArgs) -> Result<ExitCode> {
         print!("{}", setup.params.to_toml_documented(setup.scene));
         return Ok(ExitCode::SUCCESS);
     }
-    validate_run_length(args, &setup)?;
-    if let Some(p) = &args.summary {
-        check_output(p, args.force)?;
-    }
-    let opts = RunOptions {
-        duration_s: RunOptions::duration_for(&setup.params, args.cycles, args.duration),
-        frame_rate: 0.0,
-        samples: false,
-        progress: !args.quiet && std::io::stderr().is_terminal(),
-        stop: stop_flag()?,
-    };
-    let summary = run(&setup, &opts, &mut [])?;
-    report(&summary, args)
+    validate_run_length(args.cycles, args.duration, &setup)?;
+    validate_output(&args.output)?;
+    let duration = RunOptions::duration_for(&setup.params, args.cycles, args.duration);
+    let sim = Simulation::new(setup.world.clone(), &setup.initial)?;
+    execute(&setup, sim, None, None, duration, &args.output)
 }
 
-fn report(summary: &Summary, args: &RunArgs) -> Result<ExitCode> {
+fn resume_command(args: &ResumeArgs) -> Result<ExitCode> {
+    let path = &args.checkpoint_file;
+    let cp = Checkpoint::read(path)?;
+    validate_output(&args.output)?;
+    let frame_rate = cp.frame_rate;
+    let observers = cp.observers.clone();
+    let default_end = cp.duration_s;
+    let (setup, sim, mut schedule) = cp.resume(path, &mut [])?;
+    validate_run_length(args.cycles, args.duration, &setup)?;
+    let duration = match (args.duration, args.cycles) {
+        (Some(d), _) => d,
+        (None, Some(c)) => c as f64 / setup.params.frequency,
+        (None, None) => default_end,
+    };
+    let now_s = sim.time().absolute(setup.world.period) * setup.units.time;
+    if duration <= now_s {
+        bail!("{}: the checkpoint is at t = {now_s} s, already at or past the requested end {duration} s", path.display());
+    }
+    if args.output.frame_rate != frame_rate {
+        let step = 1.0 / args.output.frame_rate / setup.units.time;
+        schedule.next_frame =
+            Schedule::starting_at(sim.time(), setup.world.period, step, setup.params.phases)
+                .next_frame;
+    }
+    execute(
+        &setup,
+        sim,
+        Some(schedule),
+        Some(&observers),
+        duration,
+        &args.output,
+    )
+}
+
+fn inspect_command(args: &InspectArgs) -> Result<ExitCode> {
+    let report = sidewall::record::inspect(&args.file)?;
+    if let Some(csv) = &args.events {
+        check_output(csv, args.force)?;
+        let rows = sidewall::record::export_events_csv(&args.file, csv)?;
+        eprintln!("wrote {rows} collisions to {}", csv.display());
+    }
+    let mut text = String::new();
+    if args.json {
+        text = serde_json::to_string_pretty(&report)? + "\n";
+    } else {
+        use std::fmt::Write as _;
+        writeln!(text, "{}", report.path)?;
+        match report.time_range_s {
+            Some((a, b)) => writeln!(text, "time range: {a} .. {b} s")?,
+            None => writeln!(text, "time range: (empty)")?,
+        }
+        writeln!(text, "frames: {}", report.frames)?;
+        writeln!(text, "collisions: {}", report.total_events)?;
+        for (kind, n) in &report.events {
+            writeln!(text, "  {kind:<14} {n}")?;
+        }
+        writeln!(text, "entities:")?;
+        for e in &report.entities {
+            writeln!(text, "  {e}")?;
+        }
+        if let Some(why) = &report.truncated {
+            writeln!(text, "truncated: {why}")?;
+        }
+    }
+    print_out(&text)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Run (or continue) a simulation with the requested outputs: recording, checkpoints, summary.
+fn execute(
+    setup: &Setup,
+    mut sim: Simulation,
+    schedule: Option<Schedule>,
+    restore: Option<&BTreeMap<String, toml::Value>>,
+    duration_s: f64,
+    o: &OutputArgs,
+) -> Result<ExitCode> {
+    let stem = format!("{}-seed{}", setup.scene, setup.params.seed);
+    let default_dir = Path::new("recordings");
+    let recording = if o.no_record {
+        None
+    } else {
+        Some(
+            o.out
+                .clone()
+                .unwrap_or_else(|| default_dir.join(format!("{stem}.rrd"))),
+        )
+    };
+    let checkpoint_path = (o.checkpoint_every > 0).then(|| {
+        o.checkpoint
+            .clone()
+            .unwrap_or_else(|| default_dir.join(format!("{stem}.ckpt.toml")))
+    });
+    let uses_default_dir =
+        (o.out.is_none() && !o.no_record) || (o.checkpoint.is_none() && o.checkpoint_every > 0);
+    if uses_default_dir && !default_dir.exists() {
+        std::fs::create_dir_all(default_dir).context("cannot create recordings/")?;
+    }
+    for p in [
+        o.summary.as_ref(),
+        recording.as_ref(),
+        checkpoint_path.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        check_output(p, o.force)?;
+    }
+    let stop = stop_flag()?;
+    let mut recorder = match (&recording, &o.connect) {
+        (None, None) => None,
+        (out, connect) => Some(Recorder::start(
+            setup,
+            &RecordConfig {
+                out: out.clone(),
+                connect: connect.clone(),
+                frame_rate: o.frame_rate,
+                log_events: o.log_events == LogEvents::All,
+                ..RecordConfig::default()
+            },
+        )?),
+    };
+    let opts = RunOptions {
+        duration_s,
+        frame_rate: if recorder.is_some() {
+            o.frame_rate
+        } else {
+            0.0
+        },
+        samples: false,
+        progress: !o.quiet && std::io::stderr().is_terminal(),
+        stop,
+        checkpoint_every: o.checkpoint_every,
+    };
+    let mut observers: Vec<&mut dyn Observer> = Vec::new();
+    if let Some(r) = recorder.as_mut() {
+        observers.push(r);
+    }
+    if let Some(states) = restore {
+        for ob in observers.iter_mut() {
+            if let Some((name, _)) = ob.save() {
+                if let Some(state) = states.get(&name) {
+                    ob.load(&name, state)
+                        .map_err(|e| anyhow::anyhow!("cannot restore {name}: {e}"))?;
+                }
+            }
+        }
+    }
+    let mut write_checkpoint = |sim: &Simulation, sched: &Schedule, obs: &[&mut dyn Observer]| {
+        let Some(path) = &checkpoint_path else {
+            return Ok(());
+        };
+        Checkpoint::capture(
+            setup,
+            sim,
+            sched,
+            obs,
+            duration_s,
+            opts.frame_rate,
+            opts.samples,
+        )
+        .write(path)
+        .map_err(|e| e.to_string())
+    };
+    let summary = run_sim(
+        setup,
+        &mut sim,
+        schedule,
+        &opts,
+        &mut observers,
+        Some(&mut write_checkpoint),
+    );
+    drop(observers);
+    let recorded = recorder.map(|r| r.finish(&summary));
+    let code = report(&summary, o.summary.as_deref())?;
+    match recorded {
+        Some(Err(e)) => {
+            eprintln!("error: {e}");
+            Ok(ExitCode::FAILURE)
+        }
+        Some(Ok(stats)) => {
+            if let Some(p) = &recording {
+                eprintln!(
+                    "recording {}: {} frames, {} collisions, {:.1} MB",
+                    p.display(),
+                    stats.frames_logged,
+                    stats.events_logged,
+                    stats.bytes as f64 / 1e6
+                );
+            }
+            Ok(code)
+        }
+        None => Ok(code),
+    }
+}
+
+fn report(summary: &Summary, summary_path: Option<&Path>) -> Result<ExitCode> {
     let json = serde_json::to_string_pretty(summary)?;
-    match &args.summary {
+    match summary_path {
         Some(p) => {
             write_atomic(p, &(json + "\n"))?;
             let e = &summary.events;
@@ -119,10 +327,7 @@ fn report(summary: &Summary, args: &RunArgs) -> Result<ExitCode> {
                 p.display()
             );
         }
-        None => {
-            let mut out = std::io::stdout().lock();
-            writeln!(out, "{json}")?;
-        }
+        None => print_out(&(json + "\n"))?,
     }
     if let Some(err) = &summary.error {
         eprintln!("error: the run stopped early: {err}");

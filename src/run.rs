@@ -40,6 +40,14 @@ pub trait Observer {
     fn failed(&self) -> Option<String> {
         None
     }
+    /// State to keep in a checkpoint (e.g. measurement accumulators), under a unique name.
+    fn save(&self) -> Option<(String, toml::Value)> {
+        None
+    }
+    /// Restore what [`Observer::save`] kept.
+    fn load(&mut self, _name: &str, _state: &toml::Value) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 struct Fanout<'a, 'b>(&'a mut [&'b mut dyn Observer]);
@@ -67,6 +75,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Set from a signal handler to stop the run cleanly.
     pub stop: Arc<AtomicBool>,
+    /// Call the checkpoint function every this many cycles (0: never).
+    pub checkpoint_every: u64,
 }
 
 impl RunOptions {
@@ -174,12 +184,6 @@ impl Summary {
     }
 }
 
-/// The next time of an arithmetic schedule `k * step` strictly after `after`.
-fn next_multiple(after: f64, step: f64) -> (u64, f64) {
-    let k = (after / step).floor() as u64 + 1;
-    (k, k as f64 * step)
-}
-
 /// Run `setup` for `opts.duration_s`, feeding `observers`. Errors only if the initial state is
 /// invalid; an engine failure mid-run ends the run and is reported in the summary's `error`.
 pub fn run(
@@ -188,15 +192,55 @@ pub fn run(
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary, SimError> {
     let mut sim = Simulation::new(setup.world.clone(), &setup.initial)?;
-    Ok(run_sim(setup, &mut sim, opts, observers))
+    Ok(run_sim(setup, &mut sim, None, opts, observers, None))
 }
 
+/// Where a run is in its schedule of observations; saved in checkpoints so that a resumed run
+/// observes exactly what the uninterrupted run would have.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Schedule {
+    /// Index of the next frame (frame k is at k / frame_rate).
+    pub next_frame: u64,
+    /// Next sampling phase: (cycle, phase index).
+    pub next_sample: (u64, u64),
+}
+
+impl Schedule {
+    /// The schedule of a run starting now: frame 0 and phase 0 of cycle 0 at t = 0.
+    pub fn starting_at(now: SimTime, period: f64, frame_step: f64, phases: u32) -> Schedule {
+        let t0 = now.absolute(period);
+        let next_frame = if t0 == 0.0 || !frame_step.is_finite() {
+            0
+        } else {
+            (t0 / frame_step).floor() as u64 + 1
+        };
+        let sample_period = period / phases as f64;
+        let j = if now.tau == 0.0 {
+            0
+        } else {
+            (now.tau / sample_period).floor() as u64 + 1
+        };
+        Schedule {
+            next_frame,
+            next_sample: (now.cycle, j),
+        }
+    }
+}
+
+/// Called at checkpoint times with the simulation, the schedule and the observers.
+pub type CheckpointFn<'a> =
+    dyn FnMut(&Simulation, &Schedule, &[&mut dyn Observer]) -> Result<(), String> + 'a;
+
 /// Run an existing simulation (fresh or resumed) up to `opts.duration_s` of absolute time.
+/// `schedule` continues a checkpointed run (`None`: start from the simulation's time).
+/// Every `opts.checkpoint_every` cycles `checkpoint` is called at the cycle boundary.
 pub fn run_sim(
     setup: &Setup,
     sim: &mut Simulation,
+    schedule: Option<Schedule>,
     opts: &RunOptions,
     observers: &mut [&mut dyn Observer],
+    mut checkpoint: Option<&mut CheckpointFn<'_>>,
 ) -> Summary {
     let started = Instant::now();
     let t_unit = setup.units.time;
@@ -211,50 +255,29 @@ pub fn run_sim(
     } else {
         f64::INFINITY
     };
+    let mut sched =
+        schedule.unwrap_or_else(|| Schedule::starting_at(sim.time(), period, frame_step, phases));
+    let collisions_at_start = sim.stats().total_collisions();
     let mut states = Vec::with_capacity(sim.len());
     let mut error = None;
     let mut interrupted = false;
     let mut bar: Option<indicatif::ProgressBar> = None;
-    let mut next_frame = {
-        let t0 = sim.time().absolute(period);
-        if frame_step.is_finite() {
-            // Frame 0 is the initial state when starting from t = 0.
-            if t0 == 0.0 {
-                (0, 0.0)
-            } else {
-                next_multiple(t0, frame_step)
-            }
-        } else {
-            (0, f64::INFINITY)
-        }
-    };
-    // Sampling phase j of cycle c at SimTime { c, j * P / phases }.
-    let mut next_sample = {
-        let now = sim.time();
-        let j = if now.tau == 0.0 {
-            0
-        } else {
-            (now.tau / sample_period).floor() as u64 + 1
-        };
-        (now.cycle, j)
-    };
     loop {
         // The next scheduled time: a frame, a sample, a period boundary (audit), or the end.
         let now = sim.time();
-        let sample_t = {
-            let (c, j) = next_sample;
-            let (c, j) = if j >= phases as u64 {
-                (c + 1, 0)
-            } else {
-                (c, j)
-            };
-            next_sample = (c, j);
-            SimTime {
-                cycle: c,
-                tau: j as f64 * sample_period,
-            }
+        if sched.next_sample.1 >= phases as u64 {
+            sched.next_sample = (sched.next_sample.0 + 1, 0);
+        }
+        let sample_t = SimTime {
+            cycle: sched.next_sample.0,
+            tau: sched.next_sample.1 as f64 * sample_period,
         };
-        let frame_t = SimTime::from_absolute(next_frame.1, period);
+        let frame_abs = sched.next_frame as f64 * frame_step;
+        let frame_t = if frame_abs.is_finite() {
+            SimTime::from_absolute(frame_abs, period)
+        } else {
+            end
+        };
         let boundary = SimTime {
             cycle: now.cycle + 1,
             tau: 0.0,
@@ -274,9 +297,10 @@ pub fn run_sim(
             break;
         }
         let is_sample = opts.samples && target == sample_t;
-        let is_frame = next_frame.1.is_finite()
-            && (target.absolute(period) - next_frame.1).abs() <= 1e-9 * period;
-        if target.tau == 0.0 || target == end {
+        let is_frame =
+            frame_abs.is_finite() && (target.absolute(period) - frame_abs).abs() <= 1e-9 * period;
+        let at_boundary = target.tau == 0.0;
+        if at_boundary || target == end {
             if let Err(e) = sim.audit() {
                 error = Some(e.to_string());
             }
@@ -287,7 +311,7 @@ pub fn run_sim(
                 time: target,
                 time_s: target.absolute(period) * t_unit,
                 frame: is_frame,
-                phase: is_sample.then_some(next_sample.1 as u32),
+                phase: is_sample.then_some(sched.next_sample.1 as u32),
                 states: &states,
                 stats: sim.stats(),
             };
@@ -296,10 +320,10 @@ pub fn run_sim(
             }
         }
         if target == sample_t {
-            next_sample.1 += 1;
+            sched.next_sample.1 += 1;
         }
         if is_frame {
-            next_frame = (next_frame.0 + 1, (next_frame.0 + 1) as f64 * frame_step);
+            sched.next_frame += 1;
         }
         if error.is_some() {
             break;
@@ -310,6 +334,14 @@ pub fn run_sim(
         }
         if target >= end {
             break;
+        }
+        if opts.checkpoint_every > 0 && at_boundary && target.cycle % opts.checkpoint_every == 0 {
+            if let Some(cp) = checkpoint.as_mut() {
+                if let Err(e) = cp(sim, &sched, observers) {
+                    error = Some(format!("checkpoint failed: {e}"));
+                    break;
+                }
+            }
         }
         if opts.stop.load(Ordering::Relaxed) {
             interrupted = true;
@@ -333,6 +365,15 @@ pub fn run_sim(
     }
     if let Some(b) = bar {
         b.finish_and_clear();
+    }
+    // A last checkpoint where the run ended (its end, or the interrupt), so that it can be
+    // extended or continued.
+    if opts.checkpoint_every > 0 && error.is_none() {
+        if let Some(cp) = checkpoint.as_mut() {
+            if let Err(e) = cp(sim, &sched, observers) {
+                error = Some(format!("checkpoint failed: {e}"));
+            }
+        }
     }
     let wall = started.elapsed().as_secs_f64();
     let stats = sim.stats();
@@ -362,7 +403,7 @@ pub fn run_sim(
         events,
         collisions: events.collisions(),
         events_per_second: if wall > 0.0 {
-            events.collisions() as f64 / wall
+            (events.collisions() - collisions_at_start) as f64 / wall
         } else {
             0.0
         },

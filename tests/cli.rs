@@ -4,8 +4,11 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+/// The binary, run in a scratch directory (default outputs go to its `recordings/`).
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_sidewall"))
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sidewall"));
+    c.current_dir(tmp(""));
+    c
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -188,21 +191,27 @@ fn good_runs_write_their_summary() {
     let out_path = tmp("single.json");
     let _ = std::fs::remove_file(&out_path);
     let out = bin()
-        .args(["run", "single", "--cycles", "20", "--quiet", "--summary"])
+        .args(["run", "single", "--cycles", "20", "--quiet", "--force", "--summary"])
         .arg(&out_path)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The default recording went to recordings/ under the working directory, and inspect reads
+    // the same counts back.
+    let rec = tmp("recordings/single-seed1.rrd");
+    let insp = bin().args(["inspect", "--json"]).arg(&rec).output().unwrap();
+    assert!(insp.status.success(), "{}", String::from_utf8_lossy(&insp.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&insp.stdout).unwrap();
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
     assert_eq!(v["scene"], "single");
     assert_eq!(v["parameters"]["mu_wall"], 0.4);
     assert!(v["final_state"]["position"].is_array());
     assert!(v["events"]["ball_sidewall"].as_u64().unwrap() > 0);
+    for kind in ["ball_ball", "ball_sidewall", "ball_endwall", "ball_bottom", "ball_lid"] {
+        assert_eq!(r["events"][kind], v["events"][kind], "{kind}");
+    }
+    assert_eq!(r["frames"], 401, "20 cycles at 1000 frames per second, plus the frame at t = 0");
     // --print-config round-trips through --config.
     let printed = bin()
         .args(["run", "monolayer", "--print-config", "--set", "mu_wall=0.2"])
@@ -221,4 +230,79 @@ fn good_runs_write_their_summary() {
     for name in ["monolayer", "single", "plate", "cooling"] {
         assert!(String::from_utf8_lossy(&scenes.stdout).contains(name));
     }
+}
+
+/// SIGINT during a run: exit 130, the summary says interrupted, the recording and a checkpoint
+/// are complete up to the interrupt, and `inspect` counts what the summary counts.
+#[test]
+fn interrupt_flushes_summary_recording_and_checkpoint() {
+    let dir = tmp("interrupt");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (summary, rec, ckpt) = (dir.join("s.json"), dir.join("r.rrd"), dir.join("c.toml"));
+    for p in [&summary, &rec, &ckpt] {
+        let _ = std::fs::remove_file(p);
+    }
+    let child = bin()
+        .args([
+            "run",
+            "monolayer",
+            "--cycles",
+            "1000000",
+            "--quiet",
+            "--checkpoint-every",
+            "1000",
+            "--summary",
+        ])
+        .arg(&summary)
+        .arg("--out")
+        .arg(&rec)
+        .arg("--checkpoint")
+        .arg(&ckpt)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["interrupted"], true);
+    let insp = bin()
+        .args(["inspect", "--json"])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        insp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&insp.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&insp.stdout).unwrap();
+    for kind in [
+        "ball_ball",
+        "ball_sidewall",
+        "ball_endwall",
+        "ball_bottom",
+        "ball_lid",
+    ] {
+        assert_eq!(r["events"][kind], s["events"][kind], "{kind}");
+    }
+    // The checkpoint continues the run.
+    let resumed = bin()
+        .args(["resume", "--quiet", "--no-record", "--duration"])
+        .arg((s["sim_time_s"].as_f64().unwrap() + 0.2).to_string())
+        .arg(&ckpt)
+        .output()
+        .unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&resumed.stdout).unwrap();
+    assert!(r["events"]["ball_ball"].as_u64() > s["events"]["ball_ball"].as_u64());
 }

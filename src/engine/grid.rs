@@ -4,8 +4,11 @@
 //! crossing events, never because of where round-off puts it.
 
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone)]
+/// The grid; serialisable so that a checkpoint keeps the order of particles within cells (it
+/// decides the order of equal-time predictions, and a resumed run must be bitwise identical).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Grid {
     pub n: [usize; 3],
     pub origin: DVec3,

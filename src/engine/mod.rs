@@ -132,6 +132,9 @@ pub enum SimError {
     NonFinite { particle: u32, time: f64 },
 }
 
+/// "Long ago": the last-collision time of a ball that has not collided (finite, so that
+/// checkpoints in JSON keep it; `t - NEVER` exceeds any TC window).
+const NEVER: f64 = -1e300;
 /// Events between run-away checks.
 const CHECK_EVERY: u64 = 1 << 14;
 /// A ball more than this above the plate's highest reach gets a band-entry bound instead of an
@@ -139,6 +142,34 @@ const CHECK_EVERY: u64 = 1 << 14;
 const PLATE_BAND_MARGIN: f64 = 0.01;
 /// How far outside the container a centre may be before it counts as an escape.
 const ESCAPE_TOL: f64 = 1e-6;
+
+/// Everything that evolves in a simulation, for checkpoints. Restoring it into a simulation of
+/// the same world continues bitwise identically.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EngineState {
+    particles: Vec<Particle>,
+    grid: Option<Grid>,
+    events: Vec<queue::Event>,
+    seq: u64,
+    now: f64,
+    cycle: u64,
+    stats: Stats,
+    ledger: Ledger,
+    processed: u64,
+    check_at: u64,
+    check_time: SimTime,
+}
+
+/// The oscillating plate and lid of a driven box.
+fn oscillator(world: &World) -> Option<Oscillator> {
+    let c = world.container;
+    c.driven().then(|| Oscillator {
+        amp: c.amp,
+        omega: c.omega,
+        g: -world.gravity.z,
+        tol: world.root_tol,
+    })
+}
 
 /// The simulation.
 #[derive(Debug, Clone)]
@@ -161,16 +192,7 @@ impl Simulation {
     /// A simulation of `world` with particles in the given initial states (at time 0).
     pub fn new(world: World, initial: &[ParticleState]) -> Result<Simulation, SimError> {
         let c = world.container;
-        let osc = if c.driven() {
-            Some(Oscillator {
-                amp: c.amp,
-                omega: c.omega,
-                g: -world.gravity.z,
-                tol: world.root_tol,
-            })
-        } else {
-            None
-        };
+        let osc = oscillator(&world);
         let particles = initial
             .iter()
             .map(|s| Particle {
@@ -178,7 +200,7 @@ impl Simulation {
                 v: s.v,
                 w: s.w,
                 t: 0.0,
-                t_coll: f64::NEG_INFINITY,
+                t_coll: NEVER,
                 count: 0,
                 epoch: 0,
                 cell: [0; 3],
@@ -251,6 +273,49 @@ impl Simulation {
             sim.predict(i);
         }
         Ok(sim)
+    }
+
+    /// The evolving state, for a checkpoint.
+    pub fn save_state(&self) -> EngineState {
+        EngineState {
+            particles: self.particles.clone(),
+            grid: self.grid.clone(),
+            events: self.queue.to_sorted_vec(),
+            seq: self.queue.seq(),
+            now: self.now,
+            cycle: self.cycle,
+            stats: self.stats.clone(),
+            ledger: self.ledger.clone(),
+            processed: self.processed,
+            check_at: self.check_at,
+            check_time: self.check_time,
+        }
+    }
+
+    /// A simulation of `world` continuing from a saved state.
+    pub fn restore(world: World, state: EngineState) -> Result<Simulation, SimError> {
+        let osc = oscillator(&world);
+        if state.particles.is_empty()
+            || state.grid.is_some() != (world.pairs && state.particles.len() > 1)
+        {
+            return Err(SimError::InitialState(
+                "the checkpoint does not match the scene".into(),
+            ));
+        }
+        Ok(Simulation {
+            world,
+            osc,
+            particles: state.particles,
+            grid: state.grid,
+            queue: EventQueue::from_parts(state.events, state.seq),
+            now: state.now,
+            cycle: state.cycle,
+            stats: state.stats,
+            ledger: state.ledger,
+            processed: state.processed,
+            check_at: state.check_at,
+            check_time: state.check_time,
+        })
     }
 
     fn validate_initial(&self) -> Result<(), SimError> {

@@ -29,6 +29,7 @@ pub fn options(duration_s: f64, frame_rate: f64) -> RunOptions {
         samples: false,
         progress: false,
         stop: Arc::new(AtomicBool::new(false)),
+        checkpoint_every: 0,
     }
 }
 

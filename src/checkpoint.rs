@@ -1,0 +1,137 @@
+//! Checkpoints: the full state of a run (engine, schedule, observers' accumulators, the run's
+//! parameters) in one TOML file, written atomically (temporary file, synced, then renamed), and
+//! read back to resume. TOML, not JSON: the TOML reader parses floats with correct rounding, so
+//! every f64 comes back bit for bit and a resumed run is bitwise identical to an uninterrupted
+//! one (serde_json's default float parser loses the last bit of about a third of random
+//! doubles). The engine uses no random numbers after the initial state is built, so there is no
+//! generator state to keep.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::Params;
+use crate::engine::{EngineState, Simulation};
+use crate::run::{Observer, Schedule};
+use crate::scene::{self, Setup};
+
+/// The format tag of checkpoint files.
+pub const FORMAT: &str = "sidewall-checkpoint/1";
+
+/// A checkpoint file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: String,
+    pub sidewall_version: String,
+    pub scene: String,
+    pub parameters: Params,
+    /// The run's end, simulated seconds.
+    pub duration_s: f64,
+    pub frame_rate: f64,
+    pub samples: bool,
+    pub engine: EngineState,
+    pub schedule: Schedule,
+    pub observers: BTreeMap<String, toml::Value>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot write checkpoint {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot read checkpoint {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not a sidewall checkpoint: {message}")]
+    Format { path: PathBuf, message: String },
+    #[error("checkpoint {path}: {message}")]
+    Scene { path: PathBuf, message: String },
+}
+
+impl Checkpoint {
+    /// Capture a run.
+    pub fn capture(
+        setup: &Setup,
+        sim: &Simulation,
+        schedule: &Schedule,
+        observers: &[&mut dyn Observer],
+        duration_s: f64,
+        frame_rate: f64,
+        samples: bool,
+    ) -> Checkpoint {
+        Checkpoint {
+            format: FORMAT.to_string(),
+            sidewall_version: env!("CARGO_PKG_VERSION").to_string(),
+            scene: setup.scene.to_string(),
+            parameters: setup.params.clone(),
+            duration_s,
+            frame_rate,
+            samples,
+            engine: sim.save_state(),
+            schedule: *schedule,
+            observers: observers.iter().filter_map(|o| o.save()).collect(),
+        }
+    }
+
+    /// Write atomically: a temporary file beside `path`, synced, then renamed over it.
+    pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
+        let err = |source| CheckpointError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        let tmp = path.with_extension("tmp");
+        let text = toml::to_string(self).map_err(|e| err(std::io::Error::other(e)))?;
+        let mut f = std::fs::File::create(&tmp).map_err(err)?;
+        f.write_all(text.as_bytes()).map_err(err)?;
+        f.sync_all().map_err(err)?;
+        std::fs::rename(&tmp, path).map_err(err)
+    }
+
+    pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CheckpointError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let cp: Checkpoint = toml::from_str(&text).map_err(|e| CheckpointError::Format {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        if cp.format != FORMAT {
+            return Err(CheckpointError::Format {
+                path: path.to_path_buf(),
+                message: format!("format `{}`, expected `{FORMAT}`", cp.format),
+            });
+        }
+        Ok(cp)
+    }
+
+    /// The scene and the simulation to continue, with the observers' states restored.
+    pub fn resume(
+        self,
+        path: &Path,
+        observers: &mut [&mut dyn Observer],
+    ) -> Result<(Setup, Simulation, Schedule), CheckpointError> {
+        let scene_err = |message: String| CheckpointError::Scene {
+            path: path.to_path_buf(),
+            message,
+        };
+        let info = scene::find(&self.scene).map_err(|e| scene_err(e.to_string()))?;
+        let setup = scene::build(info, &self.parameters).map_err(|e| scene_err(e.to_string()))?;
+        let sim = Simulation::restore(setup.world.clone(), self.engine)
+            .map_err(|e| scene_err(e.to_string()))?;
+        for o in observers.iter_mut() {
+            if let Some((name, _)) = o.save() {
+                if let Some(state) = self.observers.get(&name) {
+                    o.load(&name, state).map_err(scene_err)?;
+                }
+            }
+        }
+        Ok((setup, sim, self.schedule))
+    }
+}

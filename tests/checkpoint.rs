@@ -1,0 +1,97 @@
+//! Checkpoints: a run resumed from a checkpoint taken half way gives bitwise the same results as
+//! the uninterrupted run (through the checkpoint file, so its f64s must round-trip exactly).
+
+mod common;
+
+use common::{options, setup, Collisions};
+use sidewall::checkpoint::Checkpoint;
+use sidewall::engine::Simulation;
+use sidewall::run::{run_sim, Observer, Schedule};
+
+fn final_states(sim: &Simulation) -> Vec<[f64; 9]> {
+    (0..sim.len())
+        .map(|i| {
+            let s = sim.state(i);
+            [
+                s.r.x, s.r.y, s.r.z, s.v.x, s.v.y, s.v.z, s.w.x, s.w.y, s.w.z,
+            ]
+        })
+        .collect()
+}
+
+fn resume_matches(scene: &str, sets: &[&str], cycles: u64) {
+    let s = setup(scene, sets);
+    let f = s.params.frequency;
+    let full_opts = options(2.0 * cycles as f64 / f, 200.0);
+    // Uninterrupted.
+    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut all = Collisions::default();
+    let full = run_sim(&s, &mut sim, None, &full_opts, &mut [&mut all], None);
+    assert!(full.error.is_none(), "{:?}", full.error);
+    let full_states = final_states(&sim);
+
+    // First half, checkpoint at the end of it (written to a file and read back).
+    let path =
+        std::env::temp_dir().join(format!("sidewall-ckpt-{}-{scene}.toml", std::process::id()));
+    let mut first = Collisions::default();
+    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut half_opts = options(full_opts.duration_s, 200.0);
+    half_opts.checkpoint_every = cycles;
+    let stop = half_opts.stop.clone();
+    let mut written = 0;
+    let mut write = |sim: &Simulation, sched: &Schedule, obs: &[&mut dyn Observer]| {
+        Checkpoint::capture(&s, sim, sched, obs, full_opts.duration_s, 200.0, false)
+            .write(&path)
+            .map_err(|e| e.to_string())?;
+        written += 1;
+        // Stop right after the checkpoint, as a killed run would.
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        Ok(())
+    };
+    let half = run_sim(
+        &s,
+        &mut sim,
+        None,
+        &half_opts,
+        &mut [&mut first],
+        Some(&mut write),
+    );
+    assert!(half.interrupted);
+    assert!(written >= 1);
+
+    // Resume to the end.
+    let cp = Checkpoint::read(&path).unwrap();
+    let mut second = Collisions::default();
+    let (s2, mut sim2, sched) = cp.resume(&path, &mut [&mut second]).unwrap();
+    let resumed = run_sim(
+        &s2,
+        &mut sim2,
+        Some(sched),
+        &full_opts,
+        &mut [&mut second],
+        None,
+    );
+    assert!(
+        resumed.error.is_none() && !resumed.interrupted,
+        "{:?} {}",
+        resumed.error,
+        resumed.interrupted
+    );
+    assert_eq!(resumed.without_timings(), full.without_timings());
+    assert_eq!(final_states(&sim2), full_states, "final states differ");
+    let mut joined = first.0.clone();
+    joined.extend_from_slice(&second.0);
+    assert_eq!(joined, all.0, "collision streams differ");
+    let _ = std::fs::remove_file(&path);
+}
+
+#[test]
+fn monolayer_resumes_bitwise() {
+    resume_matches("monolayer", &[], 30);
+}
+
+#[test]
+fn single_and_plate_resume_bitwise() {
+    resume_matches("single", &[], 20);
+    resume_matches("plate", &[], 20);
+}
