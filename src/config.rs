@@ -437,8 +437,8 @@ impl Params {
 
 fn clean_toml_message(msg: &str) -> String {
     msg.lines()
-        .filter(|l| !l.trim().is_empty())
-        .last()
+        .rev()
+        .find(|l| !l.trim().is_empty())
         .unwrap_or(msg)
         .trim()
         .to_string()

@@ -191,16 +191,36 @@ fn good_runs_write_their_summary() {
     let out_path = tmp("single.json");
     let _ = std::fs::remove_file(&out_path);
     let out = bin()
-        .args(["run", "single", "--cycles", "20", "--quiet", "--force", "--summary"])
+        .args([
+            "run",
+            "single",
+            "--cycles",
+            "20",
+            "--quiet",
+            "--force",
+            "--summary",
+        ])
         .arg(&out_path)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // The default recording went to recordings/ under the working directory, and inspect reads
     // the same counts back.
     let rec = tmp("recordings/single-seed1.rrd");
-    let insp = bin().args(["inspect", "--json"]).arg(&rec).output().unwrap();
-    assert!(insp.status.success(), "{}", String::from_utf8_lossy(&insp.stderr));
+    let insp = bin()
+        .args(["inspect", "--json"])
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        insp.status.success(),
+        "{}",
+        String::from_utf8_lossy(&insp.stderr)
+    );
     let r: serde_json::Value = serde_json::from_slice(&insp.stdout).unwrap();
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
@@ -208,10 +228,19 @@ fn good_runs_write_their_summary() {
     assert_eq!(v["parameters"]["mu_wall"], 0.4);
     assert!(v["final_state"]["position"].is_array());
     assert!(v["events"]["ball_sidewall"].as_u64().unwrap() > 0);
-    for kind in ["ball_ball", "ball_sidewall", "ball_endwall", "ball_bottom", "ball_lid"] {
+    for kind in [
+        "ball_ball",
+        "ball_sidewall",
+        "ball_endwall",
+        "ball_bottom",
+        "ball_lid",
+    ] {
         assert_eq!(r["events"][kind], v["events"][kind], "{kind}");
     }
-    assert_eq!(r["frames"], 401, "20 cycles at 1000 frames per second, plus the frame at t = 0");
+    assert_eq!(
+        r["frames"], 401,
+        "20 cycles at 1000 frames per second, plus the frame at t = 0"
+    );
     // --print-config round-trips through --config.
     let printed = bin()
         .args(["run", "monolayer", "--print-config", "--set", "mu_wall=0.2"])

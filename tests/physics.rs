@@ -189,7 +189,7 @@ fn sidewall_staircase() {
             };
             vx -= 2.0 / 7.0 * (1.0 + beta) * ux;
             s -= sigma * 5.0 / 7.0 * (1.0 + beta) * ux;
-            vy = -e * vy;
+            vy *= -e;
             let tk = h.time.absolute(1000.0);
             assert!(
                 (tk - t).abs() < 1e-12 * (1.0 + t),
