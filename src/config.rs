@@ -74,6 +74,9 @@ pub struct Params {
     pub band_reference: BandReference,
     pub phases: u32,
     pub warmup_cycles: u64,
+    pub damping: f64,
+    pub kick_probability: f64,
+    pub iterations: u64,
 }
 
 /// One documented key: name, unit, meaning.
@@ -290,6 +293,21 @@ pub const KEYS: &[KeyDoc] = &[
         unit: "cycles",
         doc: "cycles before measurements start",
     },
+    KeyDoc {
+        key: "damping",
+        unit: "",
+        doc: "map scene: damping gamma per iteration (v -> v exp(-gamma))",
+    },
+    KeyDoc {
+        key: "kick_probability",
+        unit: "",
+        doc: "map scene: probability p per iteration of a fresh N(0,1) velocity",
+    },
+    KeyDoc {
+        key: "iterations",
+        unit: "",
+        doc: "map scene: number of iterations",
+    },
 ];
 
 /// What went wrong with a configuration. Every message names the key and the allowed range.
@@ -372,6 +390,9 @@ impl Params {
             band_reference: BandReference::Mean,
             phases: 20,
             warmup_cycles: 100,
+            damping: 0.01,
+            kick_probability: 0.01,
+            iterations: 1_000_000_000,
         }
     }
 
@@ -630,6 +651,13 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
     }
     if p.phases == 0 {
         return Err(out_of_range("phases", p.phases, "at least 1"));
+    }
+    finite_nonneg("damping", p.damping)?;
+    if !(p.kick_probability.is_finite() && p.kick_probability > 0.0 && p.kick_probability <= 1.0) {
+        return Err(out_of_range("kick_probability", p.kick_probability, "in (0, 1]"));
+    }
+    if p.iterations == 0 {
+        return Err(out_of_range("iterations", p.iterations, "at least 1"));
     }
     // The drive needs gravity to define Gamma, and the velocity law needs it for sqrt(g d).
     if p.gamma > 0.0 && p.frequency > 0.0 && p.gravity <= 0.0 {

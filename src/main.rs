@@ -19,7 +19,9 @@ use sidewall::cli::{
 use sidewall::engine::Simulation;
 use sidewall::record::{RecordConfig, Recorder};
 use sidewall::run::{run_sim, Observer, RunOptions, Schedule, Summary};
-use sidewall::scene::{Setup, SCENES};
+use sidewall::analysis::map::{run_map, MapParams};
+use sidewall::analysis::measure::{MeasureOptions, Measurement};
+use sidewall::scene::{SceneKind, Setup, SCENES};
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -100,11 +102,59 @@ fn run_command(args: &RunArgs) -> Result<ExitCode> {
         print!("{}", setup.params.to_toml_documented(setup.scene));
         return Ok(ExitCode::SUCCESS);
     }
+    if setup.kind == SceneKind::Map {
+        return map_command(&setup, &args.output);
+    }
     validate_run_length(args.cycles, args.duration, &setup)?;
     validate_output(&args.output)?;
     let duration = RunOptions::duration_for(&setup.params, args.cycles, args.duration);
     let sim = Simulation::new(setup.world.clone(), &setup.initial)?;
     execute(&setup, sim, None, None, duration, &args.output)
+}
+
+/// The paper's discrete map model: no engine, no recording; a summary with the same measurement
+/// fields as an MD run.
+fn map_command(setup: &Setup, o: &OutputArgs) -> Result<ExitCode> {
+    if let Some(p) = &o.summary {
+        check_output(p, o.force)?;
+    }
+    let p = &setup.params;
+    let params = MapParams {
+        gamma: p.damping,
+        p: p.kick_probability,
+        iterations: p.iterations,
+        seed: p.seed,
+        ..MapParams::default()
+    };
+    let started = std::time::Instant::now();
+    let result = run_map(&params)?;
+    let wall = started.elapsed().as_secs_f64();
+    let measurement = result.summary()?;
+    let summary = serde_json::json!({
+        "sidewall_version": env!("CARGO_PKG_VERSION"),
+        "scene": "map",
+        "seed": p.seed,
+        "parameters": { "damping": p.damping, "kick_probability": p.kick_probability, "iterations": p.iterations },
+        "wall_time_s": wall,
+        "iterations_per_second": p.iterations as f64 / wall,
+        "measurement": measurement,
+    });
+    let json = serde_json::to_string_pretty(&summary)? + "\n";
+    match &o.summary {
+        Some(path) => {
+            write_atomic(path, &json)?;
+            println!(
+                "map: {} iterations in {wall:.2} s; sigma = {:.5}, P(0) sigma = {:.4}, kurtosis = {:.4}; summary {}",
+                p.iterations,
+                measurement.sigma_x,
+                measurement.p0_sigma,
+                measurement.kurtosis,
+                path.display()
+            );
+        }
+        None => print_out(&json)?,
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn resume_command(args: &ResumeArgs) -> Result<ExitCode> {
@@ -229,6 +279,13 @@ fn execute(
             },
         )?),
     };
+    // The band measurement of the paper, for the monolayer.
+    let mut measurement = if setup.kind == SceneKind::Monolayer {
+        let total = (duration_s * setup.params.frequency).round() as u64;
+        Some(Measurement::new(setup, &MeasureOptions::for_run(setup, total, 20))?)
+    } else {
+        None
+    };
     let opts = RunOptions {
         duration_s,
         frame_rate: if recorder.is_some() {
@@ -236,7 +293,7 @@ fn execute(
         } else {
             0.0
         },
-        samples: false,
+        samples: measurement.is_some(),
         progress: !o.quiet && std::io::stderr().is_terminal(),
         stop,
         checkpoint_every: o.checkpoint_every,
@@ -244,6 +301,9 @@ fn execute(
     let mut observers: Vec<&mut dyn Observer> = Vec::new();
     if let Some(r) = recorder.as_mut() {
         observers.push(r);
+    }
+    if let Some(m) = measurement.as_mut() {
+        observers.push(m);
     }
     if let Some(states) = restore {
         for ob in observers.iter_mut() {
@@ -271,7 +331,7 @@ fn execute(
         .write(path)
         .map_err(|e| e.to_string())
     };
-    let summary = run_sim(
+    let mut summary = run_sim(
         setup,
         &mut sim,
         schedule,
@@ -280,6 +340,13 @@ fn execute(
         Some(&mut write_checkpoint),
     );
     drop(observers);
+    if let Some(m) = measurement {
+        // Too few samples (a short run, or one still in its warm-up) is not an error of the run.
+        summary.measurement = match m.into_result().summary() {
+            Ok(s) => Some(serde_json::to_value(s)?),
+            Err(e) => Some(serde_json::json!({ "unavailable": e.to_string() })),
+        };
+    }
     let recorded = recorder.map(|r| r.finish(&summary));
     let code = report(&summary, o.summary.as_deref())?;
     match recorded {

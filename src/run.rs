@@ -171,6 +171,9 @@ pub struct Summary {
     pub diagnostics: Diagnostics,
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub final_state: Option<FinalState>,
+    /// The band measurement (`analysis::MeasurementSummary`), for scenes that measure.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub measurement: Option<serde_json::Value>,
 }
 
 impl Summary {
@@ -420,5 +423,6 @@ pub fn run_sim(
             energy_ledger_final_rel_error: sim.ledger().last_rel_error,
         },
         final_state,
+        measurement: None,
     }
 }

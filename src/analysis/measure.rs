@@ -760,6 +760,16 @@ impl Observer for Measurement {
         b.phases[j].observations += 1;
         b.phases[j].in_band += count;
     }
+
+    fn save(&self) -> Option<(String, toml::Value)> {
+        toml::Value::try_from(self.result()).ok().map(|v| ("measurement".to_string(), v))
+    }
+
+    fn load(&mut self, _name: &str, state: &toml::Value) -> Result<(), String> {
+        let r: MeasurementResult = state.clone().try_into().map_err(|e| e.to_string())?;
+        self.blocks = r.blocks.into_iter().map(|b| (b.index, b)).collect();
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -56,7 +56,7 @@ pub fn blueprint_for(kind: SceneKind) -> Blueprint {
             .into(),
         ])
         .with_column_shares([1.0, 1.6]),
-        SceneKind::Monolayer | SceneKind::Cooling => Horizontal::new([
+        SceneKind::Monolayer | SceneKind::Cooling | SceneKind::Map => Horizontal::new([
             scene_view(),
             Vertical::new([
                 Horizontal::new([

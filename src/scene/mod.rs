@@ -25,6 +25,8 @@ pub enum SceneKind {
     Single,
     Plate,
     Cooling,
+    /// The paper's discrete map model of a damped, randomly kicked particle (no engine).
+    Map,
 }
 
 /// A registered scene.
@@ -62,7 +64,17 @@ pub const SCENES: &[SceneInfo] = &[
         summary: "closed static box, no gravity, elastic smooth walls: homogeneous cooling",
         defaults: cooling_defaults,
     },
+    SceneInfo {
+        name: "map",
+        kind: SceneKind::Map,
+        summary: "the paper's discrete map model: v -> v exp(-gamma), replaced by N(0,1) with probability p",
+        defaults: map_defaults,
+    },
 ];
+
+fn map_defaults() -> Params {
+    Params { n: 1, warmup_cycles: 0, ..Params::paper() }
+}
 
 fn single_defaults() -> Params {
     Params {
@@ -175,11 +187,13 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
                 p.box_height = side;
             }
         }
-        SceneKind::Monolayer => {}
+        // The map model has no engine state; its world below is built from the (valid) box
+        // defaults and never simulated.
+        SceneKind::Monolayer | SceneKind::Map => {}
     }
     if matches!(
         info.kind,
-        SceneKind::Monolayer | SceneKind::Single | SceneKind::Plate
+        SceneKind::Monolayer | SceneKind::Single | SceneKind::Plate | SceneKind::Map
     ) && p.frequency <= 0.0
     {
         return Err(out_of_range(
@@ -226,6 +240,7 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
             let positions = cubic_lattice(&world, p.n, &mut rng)?;
             random_velocities(positions, &p, &units, &mut rng)
         }
+        SceneKind::Map => Vec::new(),
     };
     Ok(Setup {
         scene: info.name,
