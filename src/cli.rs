@@ -30,6 +30,12 @@ pub enum Command {
     Resume(ResumeArgs),
     /// Read a recording back: entities, time range, frames, collision counts per kind.
     Inspect(InspectArgs),
+    /// Run a parameter sweep (--vary lists x seeds) in parallel, measured; write a table.
+    Sweep(SweepArgs),
+    /// Merge the output directories of a sweep's shards into one table.
+    Merge(MergeArgs),
+    /// Rerun the paper (van Zon et al. 2004): Figs. 1-4, results.json/csv and report.md.
+    Reproduce(ReproduceArgs),
 }
 
 /// What to record and where (shared by `run` and `resume`).
@@ -206,4 +212,77 @@ pub fn validate_output(o: &OutputArgs) -> Result<(), ConfigError> {
         )));
     }
     Ok(())
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct SweepArgs {
+    /// Scene name (see `sidewall scenes`; `map` runs the map model).
+    pub scene: String,
+    /// Vary one parameter, KEY=V1,V2,... (TOML values). Repeatable: the runs are the cartesian
+    /// product (first --vary slowest) times the seeds.
+    #[arg(long = "vary", value_name = "KEY=V1,V2,...")]
+    pub vary: Vec<String>,
+    /// Fix one parameter, KEY=VALUE (TOML syntax for VALUE). Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Seeds, comma-separated (each parameter point runs once per seed; results pooled).
+    #[arg(long, value_name = "S1,S2,...", conflicts_with = "seed")]
+    pub seeds: Option<String>,
+    /// A single seed (same as --seeds S).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Run length in drive cycles, warm-up included.
+    #[arg(long, conflicts_with = "duration", allow_negative_numbers = true)]
+    pub cycles: Option<u64>,
+    /// Run length in simulated seconds.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Measurement blocks per run, for the block-jackknife error bars.
+    #[arg(long, default_value_t = 20)]
+    pub blocks: u64,
+    /// Parallel runs (default: the available cores).
+    #[arg(long, short)]
+    pub jobs: Option<usize>,
+    /// Run only shard I of N (0-based): the runs with index % N == I.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Output directory (default: sweeps/SCENE, or sweeps/SCENE/shard-I-of-N with --shard).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Overwrite a directory that already holds a sweep.
+    #[arg(long)]
+    pub force: bool,
+    /// No progress messages.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct MergeArgs {
+    /// Shard output directories of one sweep.
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// Output directory for the merged sweep.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Overwrite a directory that already holds a sweep.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct ReproduceArgs {
+    /// A quick pass (under a minute; wider error bars): 2000 measured cycles per mu_w and 10^8
+    /// map iterations instead of the paper's 7650 cycles and 10^9 iterations.
+    #[arg(long)]
+    pub quick: bool,
+    /// Output directory.
+    #[arg(long, value_name = "DIR", default_value = "recordings/reproduce")]
+    pub out: PathBuf,
+    /// Parallel runs (default: the available cores).
+    #[arg(long, short)]
+    pub jobs: Option<usize>,
+    /// Overwrite a directory that already holds results.
+    #[arg(long)]
+    pub force: bool,
 }

@@ -11,6 +11,7 @@ pub mod checkpoint;
 pub mod cli;
 pub mod config;
 pub mod engine;
+pub mod numeric;
 pub mod physics;
 pub mod predict;
 pub mod record;

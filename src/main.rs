@@ -47,6 +47,9 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Run(args) => run_command(&args),
         Command::Resume(args) => resume_command(&args),
         Command::Inspect(args) => inspect_command(&args),
+        Command::Sweep(args) => sweep_command(&args),
+        Command::Merge(args) => merge_command(&args),
+        Command::Reproduce(args) => reproduce_command(&args),
     }
 }
 
@@ -402,6 +405,120 @@ fn report(summary: &Summary, summary_path: Option<&Path>) -> Result<ExitCode> {
     }
     if summary.interrupted {
         eprintln!("interrupted: the summary covers the run up to the interrupt");
+        return Ok(ExitCode::from(130));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn sweep_command(args: &sidewall::cli::SweepArgs) -> Result<ExitCode> {
+    use sidewall::sweep::{self, ExecOptions, Shard, SweepSpec, Vary};
+    let mut spec = SweepSpec::new(&args.scene);
+    for v in &args.vary {
+        spec.vary.push(Vary::parse(v)?);
+    }
+    for s in &args.set {
+        spec.set.push(sidewall::config::parse_set(s)?);
+    }
+    spec.seeds = match (&args.seeds, args.seed) {
+        (Some(list), _) => sweep::parse_seeds(list)?,
+        (None, Some(s)) => vec![s],
+        (None, None) => Vec::new(),
+    };
+    spec.cycles = args.cycles;
+    spec.duration = args.duration;
+    spec.blocks = args.blocks;
+    if args.jobs == Some(0) {
+        bail!("--jobs 0: must be at least 1");
+    }
+    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
+    // Validate every run before creating anything.
+    sweep::plan(&spec)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        let base = Path::new("sweeps").join(&args.scene);
+        match shard {
+            Some(s) => base.join(format!("shard-{}-of-{}", s.index, s.count)),
+            None => base,
+        }
+    });
+    sweep::prepare_dir(&out, args.force)?;
+    let exec = ExecOptions {
+        jobs: args.jobs.unwrap_or(0),
+        shard,
+        stop: stop_flag()?,
+    };
+    let quiet = args.quiet;
+    let progress = move |m: &str| {
+        if !quiet {
+            eprintln!("{m}");
+        }
+    };
+    let outcome = sweep::run_sweep(&spec, &out, &exec, &progress)?;
+    print_out(&outcome.table.to_text())?;
+    eprintln!(
+        "{} runs in {:.1} s; table {} and {}",
+        outcome.records.len(),
+        outcome.wall_time_s,
+        out.join("table.csv").display(),
+        out.join("table.json").display()
+    );
+    if outcome.interrupted {
+        eprintln!(
+            "interrupted: {} run(s) finished and are in the table; {} did not finish",
+            outcome.records.len(),
+            outcome.not_finished
+        );
+        return Ok(ExitCode::from(130));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn merge_command(args: &sidewall::cli::MergeArgs) -> Result<ExitCode> {
+    use sidewall::sweep;
+    if args.dirs.iter().any(|d| d == &args.out) {
+        bail!(
+            "--out {}: must not be one of the input directories",
+            args.out.display()
+        );
+    }
+    sweep::prepare_dir(&args.out, args.force)?;
+    let outcome = sweep::merge_dirs(&args.dirs, &args.out)?;
+    print_out(&outcome.table.to_text())?;
+    eprintln!(
+        "merged {} of {} runs into {}",
+        outcome.records.len(),
+        outcome.manifest.runs_total,
+        args.out.display()
+    );
+    if !outcome.table.missing.is_empty() {
+        let list: Vec<String> = outcome.table.missing.iter().map(|i| i.to_string()).collect();
+        eprintln!("missing runs (not in any input): {}", list.join(", "));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn reproduce_command(args: &sidewall::cli::ReproduceArgs) -> Result<ExitCode> {
+    use sidewall::reproduce::{self, ReproduceOptions};
+    if args.jobs == Some(0) {
+        bail!("--jobs 0: must be at least 1");
+    }
+    let opts = ReproduceOptions {
+        quick: args.quick,
+        out: args.out.clone(),
+        jobs: args.jobs.unwrap_or(0),
+        force: args.force,
+        stop: stop_flag()?,
+    };
+    let progress = |m: &str| eprintln!("{m}");
+    let outcome = reproduce::reproduce(&opts, &progress)?;
+    print_out(&outcome.report_table)?;
+    eprintln!(
+        "reproduce{}: wall time {:.1} s; results in {}",
+        if args.quick { " --quick" } else { "" },
+        outcome.wall_time_s,
+        args.out.display()
+    );
+    if outcome.interrupted {
+        eprintln!("interrupted: the results cover the runs that finished");
         return Ok(ExitCode::from(130));
     }
     Ok(ExitCode::SUCCESS)

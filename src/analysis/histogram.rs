@@ -303,35 +303,7 @@ impl Histogram {
     }
 }
 
-/// A compensated (Neumaier) sum: the rounding error of each addition is kept in `comp`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct CompensatedSum {
-    pub sum: f64,
-    pub comp: f64,
-}
-
-impl CompensatedSum {
-    #[inline]
-    pub fn add(&mut self, x: f64) {
-        let t = self.sum + x;
-        // Neumaier: whichever operand is larger keeps its low bits in t; recover the other's.
-        if self.sum.abs() >= x.abs() {
-            self.comp += (self.sum - t) + x;
-        } else {
-            self.comp += (x - t) + self.sum;
-        }
-        self.sum = t;
-    }
-
-    pub fn merge(&mut self, other: &CompensatedSum) {
-        self.add(other.sum);
-        self.comp += other.comp;
-    }
-
-    pub fn value(&self) -> f64 {
-        self.sum + self.comp
-    }
-}
+pub use crate::numeric::CompensatedSum;
 
 /// Count and sums of v, v^2, v^4 of a sample (moments about zero: the paper's
 /// sigma = <v^2>^{1/2}, eq. 1).

@@ -19,6 +19,7 @@ pub mod world;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use crate::numeric::CompensatedSum;
 use crate::physics::collision::{self, Body, Outcome};
 use crate::physics::model::resolve;
 use crate::predict::plate::{Oscillator, Side};
@@ -98,9 +99,11 @@ impl Stats {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ledger {
     pub initial: f64,
-    pub wall_work: f64,
-    pub collisional: f64,
-    pub corrections: f64,
+    /// The sums are compensated: over 10^8 collisions plain sums of terms that cancel on
+    /// average lose ~1e-8 of the energy to rounding (measured in the soak test).
+    pub wall_work: CompensatedSum,
+    pub collisional: CompensatedSum,
+    pub corrections: CompensatedSum,
     pub max_rel_error: f64,
     pub last_rel_error: f64,
 }
@@ -243,9 +246,9 @@ impl Simulation {
             },
             ledger: Ledger {
                 initial: 0.0,
-                wall_work: 0.0,
-                collisional: 0.0,
-                corrections: 0.0,
+                wall_work: CompensatedSum::default(),
+                collisional: CompensatedSum::default(),
+                corrections: CompensatedSum::default(),
                 max_rel_error: 0.0,
                 last_rel_error: 0.0,
             },
@@ -764,7 +767,7 @@ impl Simulation {
                         time: self.time().absolute(self.world.period),
                     });
                 }
-                self.ledger.collisional += o.d_energy;
+                self.ledger.collisional.add(o.d_energy);
                 self.stats.collisions[CollisionKind::BallBall.index()] += 1;
                 if tc {
                     self.stats.tc_elastic += 1;
@@ -825,7 +828,7 @@ impl Simulation {
         if world.position_correction {
             r -= gap * n;
             self.stats.max_correction = self.stats.max_correction.max(gap.abs());
-            self.ledger.corrections += gap * world.gravity.dot(n);
+            self.ledger.corrections.add(gap * world.gravity.dot(n));
         }
         let wall_v = DVec3::new(0.0, 0.0, c.v_box(phase));
         let wall_a = DVec3::new(0.0, 0.0, c.a_box(phase));
@@ -851,8 +854,25 @@ impl Simulation {
             }
         };
         let mut a = Body { v: p.v, w: p.w };
-        let out: Option<Outcome> =
-            collision::collide_wall(&mut a, n, wall_v, rad, e_of, tangential);
+        let un = (p.v - wall_v).dot(n);
+        let out: Option<Outcome> = if un >= 0.0 && pushing && un < v_floor {
+            // Resting contact: the ball touches a wall that pushes it back (a ball lying on the
+            // plate while the plate accelerates upward faster than -g) but is not approaching,
+            // so there is no impulse and the same contact would be predicted again at once.
+            // Give it the minimum recoil speed along the normal, without friction; the energy
+            // this adds is booked in the ledger like any collisional change.
+            a.v += (v_floor - un) * n;
+            floored = true;
+            Some(Outcome {
+                e: 1.0,
+                beta: -1.0,
+                vn: 0.0,
+                slip: 0.0,
+                d_energy: 0.5 * (v_floor * v_floor - un * un),
+            })
+        } else {
+            collision::collide_wall(&mut a, n, wall_v, rad, e_of, tangential)
+        };
         let q = &mut self.particles[i];
         q.r = r;
         match out {
@@ -863,8 +883,8 @@ impl Simulation {
                         time: self.time().absolute(self.world.period),
                     });
                 }
-                self.ledger.collisional += o.d_energy;
-                self.ledger.wall_work += wall_v.dot(a.v - p.v);
+                self.ledger.collisional.add(o.d_energy);
+                self.ledger.wall_work.add(wall_v.dot(a.v - p.v));
                 let kind = w.kind();
                 self.stats.collisions[kind.index()] += 1;
                 if tc {
@@ -940,7 +960,7 @@ impl Simulation {
     pub fn audit(&mut self) -> Result<(), SimError> {
         let (e, scale) = self.energy();
         let l = &mut self.ledger;
-        let predicted = l.initial + l.wall_work + l.collisional + l.corrections;
+        let predicted = l.initial + l.wall_work.value() + l.collisional.value() + l.corrections.value();
         let err = (e - predicted).abs() / scale.max(f64::MIN_POSITIVE);
         l.last_rel_error = err;
         l.max_rel_error = l.max_rel_error.max(err);

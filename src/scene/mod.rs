@@ -234,7 +234,19 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
         }
         SceneKind::Monolayer => {
             let positions = layered_lattice(&world, p.n, &mut rng)?;
-            random_velocities(positions, &p, &units, &mut rng)
+            let mut states = random_velocities(positions, &p, &units, &mut rng);
+            if p.box_gap <= 1.0 {
+                // A gap of exactly one diameter leaves no room across it: a ball with v_y != 0
+                // would bounce between the touching sidewalls at zero distance for ever. With
+                // v_y = 0 and spins about y only, every normal and slip stays in the x-z plane,
+                // so v_y stays exactly 0.
+                for s in &mut states {
+                    s.v.y = 0.0;
+                    s.w.x = 0.0;
+                    s.w.z = 0.0;
+                }
+            }
+            states
         }
         SceneKind::Cooling => {
             let positions = cubic_lattice(&world, p.n, &mut rng)?;
