@@ -15,5 +15,7 @@ pub mod numeric;
 pub mod physics;
 pub mod predict;
 pub mod record;
+pub mod reproduce;
 pub mod run;
 pub mod scene;
+pub mod sweep;
