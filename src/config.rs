@@ -24,6 +24,17 @@ pub enum BandReference {
     Plate,
 }
 
+/// How the contact slip at the side and end walls is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallSlip {
+    /// The walls move with the box, so the slip includes the box velocity (physical; default).
+    Moving,
+    /// The slip ignores the walls' motion, as the rotating model of the 1998 Bizon et al. code
+    /// does (physics.md §1.7.3): for comparison with results from that code lineage.
+    Static,
+}
+
 /// Every parameter of a scene. SI units unless stated; box sizes in diameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -47,6 +58,7 @@ pub struct Params {
     pub tc: f64,
     pub tc_scope: TcScope,
     pub tc_tangential: TcTangential,
+    pub sidewall_slip: WallSlip,
     pub gravity: f64,
     pub tilt_deg: f64,
     pub tilt_azimuth_deg: f64,
@@ -167,6 +179,11 @@ pub const KEYS: &[KeyDoc] = &[
         key: "tc_tangential",
         unit: "",
         doc: "TC's tangential part: `smooth` (beta=-1), `rough` (beta=+1), `walton`",
+    },
+    KeyDoc {
+        key: "sidewall_slip",
+        unit: "",
+        doc: "slip at side/end walls: `moving` (includes the box velocity) or `static` (1998 code)",
     },
     KeyDoc {
         key: "gravity",
@@ -365,6 +382,7 @@ impl Params {
             tc: 3.7e-4,
             tc_scope: TcScope::All,
             tc_tangential: TcTangential::Smooth,
+            sidewall_slip: WallSlip::Moving,
             gravity: 9.81,
             tilt_deg: 0.0,
             tilt_azimuth_deg: 0.0,
@@ -654,7 +672,11 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
     }
     finite_nonneg("damping", p.damping)?;
     if !(p.kick_probability.is_finite() && p.kick_probability > 0.0 && p.kick_probability <= 1.0) {
-        return Err(out_of_range("kick_probability", p.kick_probability, "in (0, 1]"));
+        return Err(out_of_range(
+            "kick_probability",
+            p.kick_probability,
+            "in (0, 1]",
+        ));
     }
     if p.iterations == 0 {
         return Err(out_of_range("iterations", p.iterations, "at least 1"));

@@ -11,6 +11,8 @@ use clap::Parser;
 
 use std::collections::BTreeMap;
 
+use sidewall::analysis::map::{run_map, MapParams};
+use sidewall::analysis::measure::{MeasureOptions, Measurement};
 use sidewall::checkpoint::Checkpoint;
 use sidewall::cli::{
     resolve_scene, validate_output, validate_run_length, Cli, Command, InspectArgs, LogEvents,
@@ -19,8 +21,6 @@ use sidewall::cli::{
 use sidewall::engine::Simulation;
 use sidewall::record::{RecordConfig, Recorder};
 use sidewall::run::{run_sim, Observer, RunOptions, Schedule, Summary};
-use sidewall::analysis::map::{run_map, MapParams};
-use sidewall::analysis::measure::{MeasureOptions, Measurement};
 use sidewall::scene::{SceneKind, Setup, SCENES};
 
 fn main() -> ExitCode {
@@ -285,7 +285,10 @@ fn execute(
     // The band measurement of the paper, for the monolayer.
     let mut measurement = if setup.kind == SceneKind::Monolayer {
         let total = (duration_s * setup.params.frequency).round() as u64;
-        Some(Measurement::new(setup, &MeasureOptions::for_run(setup, total, 20))?)
+        Some(Measurement::new(
+            setup,
+            &MeasureOptions::for_run(setup, total, 20),
+        )?)
     } else {
         None
     };
@@ -490,7 +493,12 @@ fn merge_command(args: &sidewall::cli::MergeArgs) -> Result<ExitCode> {
         args.out.display()
     );
     if !outcome.table.missing.is_empty() {
-        let list: Vec<String> = outcome.table.missing.iter().map(|i| i.to_string()).collect();
+        let list: Vec<String> = outcome
+            .table
+            .missing
+            .iter()
+            .map(|i| i.to_string())
+            .collect();
         eprintln!("missing runs (not in any input): {}", list.join(", "));
     }
     Ok(ExitCode::SUCCESS)

@@ -11,7 +11,9 @@ use sidewall::checkpoint::Checkpoint;
 use sidewall::engine::{
     CollisionKind, Container, ParticleState, SimTime, Simulation, Walls, World,
 };
-use sidewall::physics::model::{Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential};
+use sidewall::physics::model::{
+    Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential,
+};
 use sidewall::run::{run_sim, Observer, Schedule};
 
 /// A ball lying on the plate, moving with it, at t = 0 (plate at its mean, moving up).
@@ -51,8 +53,15 @@ fn ball_resting_on_a_weak_plate() {
             sum.min_gap_d,
             sum.diagnostics.floor_recoils
         );
-        assert!(max_gap < 3.0 * tc * tc, "ball left the plate by {max_gap} d");
-        assert!(sum.min_gap_d > -1e-9, "sank into the plate: {}", sum.min_gap_d);
+        assert!(
+            max_gap < 3.0 * tc * tc,
+            "ball left the plate by {max_gap} d"
+        );
+        assert!(
+            sum.min_gap_d > -1e-9,
+            "sank into the plate: {}",
+            sum.min_gap_d
+        );
         assert!(per_cycle < 1e5, "event rate {per_cycle} per cycle");
         assert!(sum.energy_ledger_max_rel_error < 1e-8);
     }
@@ -67,11 +76,21 @@ fn chattering_ball_lifts_off_at_arcsin_inverse_gamma() {
     run_ok(&s, &options(0.3, 0.0), &mut [&mut hits]);
     let omega = s.world.container.omega;
     // The last contact of the initial chatter: the first one followed by a long flight.
-    let times: Vec<f64> = hits.0.iter().map(|c| c.time.absolute(s.world.period)).collect();
-    let k = times.windows(2).position(|w| w[1] - w[0] > 0.05).expect("a flight after the chatter");
+    let times: Vec<f64> = hits
+        .0
+        .iter()
+        .map(|c| c.time.absolute(s.world.period))
+        .collect();
+    let k = times
+        .windows(2)
+        .position(|w| w[1] - w[0] > 0.05)
+        .expect("a flight after the chatter");
     let lift_off = omega * times[k];
     let want = (1.0f64 / 20.0).asin();
-    eprintln!("lift-off phase {lift_off:.5} rad after {} contacts (arcsin(1/20) = {want:.5})", k + 1);
+    eprintln!(
+        "lift-off phase {lift_off:.5} rad after {} contacts (arcsin(1/20) = {want:.5})",
+        k + 1
+    );
     assert!((lift_off - want).abs() < 0.01, "lift-off at {lift_off} rad");
 }
 
@@ -98,7 +117,15 @@ fn dense_pile_at_low_gamma() {
 }
 
 fn free_world(e: f64, mu: f64) -> World {
-    let mat = Material { restitution: Restitution { e_min: e, law: RestitutionLaw::Constant, v_scale: 1.0 }, mu, beta0: 0.35 };
+    let mat = Material {
+        restitution: Restitution {
+            e_min: e,
+            law: RestitutionLaw::Constant,
+            v_scale: 1.0,
+        },
+        mu,
+        beta0: 0.35,
+    };
     World {
         radius: 0.5,
         gravity: DVec3::ZERO,
@@ -106,18 +133,27 @@ fn free_world(e: f64, mu: f64) -> World {
             width: 20.0,
             gap: 20.0,
             height: 20.0,
-            walls: Walls { ends: true, sides: true, lid: true },
+            walls: Walls {
+                ends: true,
+                sides: true,
+                lid: true,
+            },
             amp: 0.0,
             omega: 0.0,
         },
         ball: mat,
         wall: mat,
         bottom: mat,
-        tc: TcModel { tc: 0.0, scope: TcScope::All, tangential: TcTangential::Smooth },
+        tc: TcModel {
+            tc: 0.0,
+            scope: TcScope::All,
+            tangential: TcTangential::Smooth,
+        },
         v_floor: 0.0,
         max_event_rate: 1e9,
         root_tol: 1e-14,
         position_correction: true,
+        moving_wall_slip: true,
         pairs: true,
         cell_factor: 1.0,
         period: 1.0,
@@ -125,7 +161,11 @@ fn free_world(e: f64, mu: f64) -> World {
 }
 
 fn state(r: [f64; 3], v: [f64; 3]) -> ParticleState {
-    ParticleState { r: DVec3::from_array(r), v: DVec3::from_array(v), w: DVec3::ZERO }
+    ParticleState {
+        r: DVec3::from_array(r),
+        v: DVec3::from_array(v),
+        w: DVec3::ZERO,
+    }
 }
 
 fn momentum(sim: &Simulation) -> DVec3 {
@@ -139,13 +179,22 @@ fn momentum(sim: &Simulation) -> DVec3 {
 fn contacts_at_start_simultaneous_and_grazing() {
     // In contact at t = 0, approaching each other; the left one also touches the end wall.
     let world = free_world(1.0, 0.0);
-    let start = [state([0.5, 10.0, 10.0], [-1.0, 0.0, 0.0]), state([1.5, 10.0, 10.0], [-1.0, 0.0, 0.0])];
+    let start = [
+        state([0.5, 10.0, 10.0], [-1.0, 0.0, 0.0]),
+        state([1.5, 10.0, 10.0], [-1.0, 0.0, 0.0]),
+    ];
     let mut sim = Simulation::new(world.clone(), &start).unwrap();
     let mut hits = Vec::new();
-    sim.advance(SimTime { cycle: 0, tau: 0.5 }, &mut |r: &sidewall::engine::CollisionRecord| hits.push((r.time.tau, r.kind)))
-        .unwrap();
+    sim.advance(
+        SimTime { cycle: 0, tau: 0.5 },
+        &mut |r: &sidewall::engine::CollisionRecord| hits.push((r.time.tau, r.kind)),
+    )
+    .unwrap();
     assert!(hits.len() >= 2, "{hits:?}");
-    assert!(hits.iter().take(2).all(|h| h.0 == 0.0), "contacts at t = 0 must be processed at once: {hits:?}");
+    assert!(
+        hits.iter().take(2).all(|h| h.0 == 0.0),
+        "contacts at t = 0 must be processed at once: {hits:?}"
+    );
     assert!(sim.stats().min_gap > -1e-12);
 
     // Symmetric: A -> B <- C, both collisions at t = 0.5 exactly.
@@ -158,22 +207,34 @@ fn contacts_at_start_simultaneous_and_grazing() {
         let mut sim = Simulation::new(free_world(e, 0.5), &start).unwrap();
         let p0 = momentum(&sim);
         let mut times = Vec::new();
-        sim.advance(SimTime { cycle: 0, tau: 0.99 }, &mut |r: &sidewall::engine::CollisionRecord| times.push(r.time.tau))
-            .unwrap();
+        sim.advance(
+            SimTime {
+                cycle: 0,
+                tau: 0.99,
+            },
+            &mut |r: &sidewall::engine::CollisionRecord| times.push(r.time.tau),
+        )
+        .unwrap();
         assert!(times.is_empty());
-        sim.advance(SimTime { cycle: 1, tau: 0.5 }, &mut |r: &sidewall::engine::CollisionRecord| {
-            times.push(r.time.absolute(1.0))
-        })
+        sim.advance(
+            SimTime { cycle: 1, tau: 0.5 },
+            &mut |r: &sidewall::engine::CollisionRecord| times.push(r.time.absolute(1.0)),
+        )
         .unwrap();
         // Both contacts at t = 1 (to round-off), at exactly the same time.
-        assert!(times.len() >= 2 && (times[0] - 1.0).abs() < 1e-12 && times[1] == times[0], "e = {e}: {times:?}");
+        assert!(
+            times.len() >= 2 && (times[0] - 1.0).abs() < 1e-12 && times[1] == times[0],
+            "e = {e}: {times:?}"
+        );
         assert!((momentum(&sim) - p0).length() < 1e-14);
         sim.audit().unwrap();
         assert!(sim.stats().min_gap > -1e-12);
         assert!(sim.ledger().max_rel_error < 1e-13);
         // Determinism of the tie-break.
         let mut again = Simulation::new(free_world(e, 0.5), &start).unwrap();
-        again.advance(SimTime { cycle: 1, tau: 0.5 }, &mut ()).unwrap();
+        again
+            .advance(SimTime { cycle: 1, tau: 0.5 }, &mut ())
+            .unwrap();
         for i in 0..3 {
             assert_eq!(again.state(i), sim.state(i));
         }
@@ -181,19 +242,29 @@ fn contacts_at_start_simultaneous_and_grazing() {
 
     // Grazing: impact parameter 1 - 1e-12 (and 1 + 1e-12: a miss).
     for (b, hit) in [(1.0 - 1e-12, true), (1.0 + 1e-12, false)] {
-        let start = [state([5.0, 10.0, 10.0], [1.0, 0.0, 0.0]), state([8.0, 10.0 + b, 10.0], [0.0, 0.0, 0.0])];
+        let start = [
+            state([5.0, 10.0, 10.0], [1.0, 0.0, 0.0]),
+            state([8.0, 10.0 + b, 10.0], [0.0, 0.0, 0.0]),
+        ];
         let mut sim = Simulation::new(free_world(0.9, 0.5), &start).unwrap();
         let mut n = 0;
         // Contact near t = 3 (x_A = 8 - 1.4e-6); run to t = 5.
-        sim.advance(SimTime { cycle: 5, tau: 0.0 }, &mut |r: &sidewall::engine::CollisionRecord| {
-            if r.kind == CollisionKind::BallBall {
-                n += 1;
-            }
-        })
+        sim.advance(
+            SimTime { cycle: 5, tau: 0.0 },
+            &mut |r: &sidewall::engine::CollisionRecord| {
+                if r.kind == CollisionKind::BallBall {
+                    n += 1;
+                }
+            },
+        )
         .unwrap();
         sim.audit().unwrap();
         assert_eq!(n > 0, hit, "b = {b}");
-        assert!(sim.stats().min_gap > -1e-12, "b = {b}: {}", sim.stats().min_gap);
+        assert!(
+            sim.stats().min_gap > -1e-12,
+            "b = {b}: {}",
+            sim.stats().min_gap
+        );
         assert!(sim.ledger().max_rel_error < 1e-13);
     }
 }
@@ -203,7 +274,10 @@ fn contacts_at_start_simultaneous_and_grazing() {
 fn sidewall_gap_of_one_diameter_and_just_above() {
     let s = setup("monolayer", &["box_gap=1"]);
     let sum = run_ok(&s, &options(0.4, 0.0), &mut []);
-    assert_eq!(sum.events.ball_sidewall, 0, "no room to move across the gap");
+    assert_eq!(
+        sum.events.ball_sidewall, 0,
+        "no room to move across the gap"
+    );
     assert!(sum.min_gap_d > -1e-9 && sum.escapes == 0 && sum.energy_ledger_max_rel_error < 1e-8);
     let s = setup("monolayer", &["box_gap=1.0001"]);
     let sum = run_ok(&s, &options(0.2, 0.0), &mut []);
@@ -218,14 +292,30 @@ fn sidewall_gap_of_one_diameter_and_just_above() {
 #[test]
 #[ignore]
 fn extreme_drives() {
-    for (f, gamma, height) in [(50.0, 100.0, 400.0), (5.0, 2.0, 200.0), (500.0, 20.0, 200.0), (500.0, 100.0, 200.0)] {
-        let s = setup("monolayer", &[&format!("frequency={f}"), &format!("gamma={gamma}"), &format!("box_height={height}")]);
+    for (f, gamma, height) in [
+        (50.0, 100.0, 400.0),
+        (5.0, 2.0, 200.0),
+        (500.0, 20.0, 200.0),
+        (500.0, 100.0, 200.0),
+    ] {
+        let s = setup(
+            "monolayer",
+            &[
+                &format!("frequency={f}"),
+                &format!("gamma={gamma}"),
+                &format!("box_height={height}"),
+            ],
+        );
         let sum = run_ok(&s, &options(40.0 / f, 0.0), &mut []);
         eprintln!(
             "f = {f} Hz, Gamma = {gamma}: {} collisions (lid {}), min gap {:.2e} d, ledger {:.2e}, {:.2} s",
             sum.collisions, sum.events.ball_lid, sum.min_gap_d, sum.energy_ledger_max_rel_error, sum.wall_time_s
         );
-        assert!(sum.min_gap_d > -1e-9, "f {f} Gamma {gamma}: min gap {}", sum.min_gap_d);
+        assert!(
+            sum.min_gap_d > -1e-9,
+            "f {f} Gamma {gamma}: min gap {}",
+            sum.min_gap_d
+        );
         assert_eq!(sum.escapes, 0);
         assert!(sum.energy_ledger_max_rel_error < 1e-8);
     }
@@ -237,7 +327,10 @@ fn run_away_guard_stops_with_a_diagnostic() {
     let s = setup("monolayer", &["max_event_rate=100"]);
     let sum = sidewall::run::run(&s, &options(1.0, 0.0), &mut []).unwrap();
     let err = sum.error.expect("the guard must stop the run");
-    assert!(err.contains("run-away event rate") && err.contains("busiest particles"), "{err}");
+    assert!(
+        err.contains("run-away event rate") && err.contains("busiest particles"),
+        "{err}"
+    );
     assert!(sum.sim_time_s < 1.0);
 }
 
@@ -256,8 +349,16 @@ fn soak_hundred_million_collisions_with_resume() {
     let mut saved = None;
     let mut keep = |sim: &Simulation, sched: &Schedule, obs: &[&mut dyn Observer]| {
         if sim.time().cycle == half {
-            let text = toml::to_string(&Checkpoint::capture(&s, sim, sched, obs, opts.duration_s, 0.0, false))
-                .map_err(|e| e.to_string())?;
+            let text = toml::to_string(&Checkpoint::capture(
+                &s,
+                sim,
+                sched,
+                obs,
+                opts.duration_s,
+                0.0,
+                false,
+            ))
+            .map_err(|e| e.to_string())?;
             saved = Some(text);
         }
         Ok(())

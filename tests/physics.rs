@@ -146,6 +146,7 @@ fn sidewall_world(mu_w: f64) -> World {
         max_event_rate: 1e9,
         root_tol: 1e-14,
         position_correction: true,
+        moving_wall_slip: true,
         pairs: false,
         cell_factor: 1.0,
         period: 1000.0,

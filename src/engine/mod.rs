@@ -5,7 +5,7 @@
 //! Owns the simulation state and its evolution. Does no I/O: collisions leave through a
 //! [`Sink`], snapshots are copied out on request, and errors are returned, never printed.
 //!
-//! Scheduling: each particle has at most one live event in the queue, the earliest of its next
+//! Scheduling: each particle has exactly one pending event in the queue, the earliest of its next
 //! wall contact (cached until its trajectory changes), its next cell crossing and its pair
 //! contacts with balls in the neighbouring cells. An event is valid while the particle's
 //! prediction epoch and, for pairs, the partner's collision count are unchanged. When a partner
@@ -230,7 +230,7 @@ impl Simulation {
             osc,
             particles,
             grid,
-            queue: EventQueue::default(),
+            queue: EventQueue::with_particles(initial.len()),
             now: 0.0,
             cycle: 0,
             stats: Stats {
@@ -283,7 +283,7 @@ impl Simulation {
         EngineState {
             particles: self.particles.clone(),
             grid: self.grid.clone(),
-            events: self.queue.to_sorted_vec(),
+            events: self.queue.events(),
             seq: self.queue.seq(),
             now: self.now,
             cycle: self.cycle,
@@ -298,6 +298,7 @@ impl Simulation {
     /// A simulation of `world` continuing from a saved state.
     pub fn restore(world: World, state: EngineState) -> Result<Simulation, SimError> {
         let osc = oscillator(&world);
+        let n = state.particles.len();
         if state.particles.is_empty()
             || state.grid.is_some() != (world.pairs && state.particles.len() > 1)
         {
@@ -310,7 +311,7 @@ impl Simulation {
             osc,
             particles: state.particles,
             grid: state.grid,
-            queue: EventQueue::from_parts(state.events, state.seq),
+            queue: EventQueue::from_parts(n, state.events, state.seq),
             now: state.now,
             cycle: state.cycle,
             stats: state.stats,
@@ -603,8 +604,9 @@ impl Simulation {
         }
         let q = &mut self.particles[i];
         q.epoch = q.epoch.wrapping_add(1);
-        if let Some(kind) = best {
-            self.queue.push(best_t, i as u32, q.epoch, kind);
+        match best {
+            Some(kind) => self.queue.push(best_t, i as u32, q.epoch, kind),
+            None => self.queue.remove(i as u32),
         }
     }
 
@@ -640,11 +642,6 @@ impl Simulation {
         }
         self.queue.shift(dt);
         self.cycle += 1;
-        // Stale events pile up when many predictions are invalidated; drop them now and then.
-        if self.queue.len() > 8 * self.particles.len() + 64 {
-            let parts = &self.particles;
-            self.queue.retain(|e| parts[e.i as usize].epoch == e.epoch);
-        }
     }
 
     fn advance_within<S: Sink + ?Sized>(
@@ -830,7 +827,12 @@ impl Simulation {
             self.stats.max_correction = self.stats.max_correction.max(gap.abs());
             self.ledger.corrections.add(gap * world.gravity.dot(n));
         }
-        let wall_v = DVec3::new(0.0, 0.0, c.v_box(phase));
+        let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
+        let wall_v = if side_or_end && !world.moving_wall_slip {
+            DVec3::ZERO
+        } else {
+            DVec3::new(0.0, 0.0, c.v_box(phase))
+        };
         let wall_a = DVec3::new(0.0, 0.0, c.a_box(phase));
         // The wall pushes the ball back if the gap's acceleration is negative.
         let pushing = n.dot(world.gravity - wall_a) < 0.0;
@@ -960,7 +962,8 @@ impl Simulation {
     pub fn audit(&mut self) -> Result<(), SimError> {
         let (e, scale) = self.energy();
         let l = &mut self.ledger;
-        let predicted = l.initial + l.wall_work.value() + l.collisional.value() + l.corrections.value();
+        let predicted =
+            l.initial + l.wall_work.value() + l.collisional.value() + l.corrections.value();
         let err = (e - predicted).abs() / scale.max(f64::MIN_POSITIVE);
         l.last_rel_error = err;
         l.max_rel_error = l.max_rel_error.max(err);

@@ -1,9 +1,13 @@
-//! The event queue: a binary min-heap of predicted events ordered by (time, sequence number),
-//! with lazy deletion (physics.md §4.4). Ties are broken by insertion order, so a run is
-//! deterministic.
+//! The event queue: one pending event per particle in an indexed binary min-heap ordered by
+//! (time, sequence number). Predicting a particle again replaces its event in place (sift up or
+//! down), so the heap never holds stale entries and stays N long; ties are broken by insertion
+//! order, so a run is deterministic (physics.md §4.4, the role of Bizon's and DynamO's
+//! per-particle event lists with a tournament tree).
+//!
+//! The pop order is a function of the (time, sequence) keys alone, which are unique, so a queue
+//! rebuilt from its events (a checkpoint) pops exactly as the original would.
 
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 use serde::{Deserialize, Serialize};
 
@@ -27,7 +31,7 @@ pub enum EventKind {
     },
 }
 
-/// A predicted event of particle `i`, valid while `i`'s prediction epoch is `epoch`.
+/// The predicted event of particle `i`, made at its prediction epoch `epoch`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Event {
     pub time: f64,
@@ -37,48 +41,143 @@ pub struct Event {
     pub kind: EventKind,
 }
 
-impl Eq for Event {}
-
-impl Ord for Event {
-    fn cmp(&self, other: &Self) -> Ordering {
-        // Reversed: BinaryHeap is a max-heap, we want the earliest event on top.
-        other
-            .time
-            .total_cmp(&self.time)
-            .then_with(|| other.seq.cmp(&self.seq))
+impl Event {
+    #[inline]
+    fn before(&self, other: &Event) -> bool {
+        match self.time.total_cmp(&other.time) {
+            Ordering::Less => true,
+            Ordering::Greater => false,
+            Ordering::Equal => self.seq < other.seq,
+        }
     }
 }
 
-impl PartialOrd for Event {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
+const NOWHERE: u32 = u32::MAX;
 
 #[derive(Debug, Clone, Default)]
 pub struct EventQueue {
-    heap: BinaryHeap<Event>,
+    /// Heap of events, each particle at most once.
+    heap: Vec<Event>,
+    /// Position of each particle's event in `heap`, or NOWHERE.
+    pos: Vec<u32>,
     seq: u64,
 }
 
 impl EventQueue {
+    pub fn with_particles(n: usize) -> EventQueue {
+        EventQueue {
+            heap: Vec::with_capacity(n),
+            pos: vec![NOWHERE; n],
+            seq: 0,
+        }
+    }
+
+    /// Set particle `i`'s event (replacing the one it had).
     pub fn push(&mut self, time: f64, i: u32, epoch: u32, kind: EventKind) {
         self.seq += 1;
-        self.heap.push(Event {
+        let ev = Event {
             time,
             seq: self.seq,
             i,
             epoch,
             kind,
-        });
+        };
+        let iu = i as usize;
+        if iu >= self.pos.len() {
+            self.pos.resize(iu + 1, NOWHERE);
+        }
+        match self.pos[iu] {
+            NOWHERE => {
+                self.heap.push(ev);
+                let k = self.heap.len() - 1;
+                self.pos[iu] = k as u32;
+                self.sift_up(k);
+            }
+            k => {
+                let k = k as usize;
+                let earlier = ev.before(&self.heap[k]);
+                self.heap[k] = ev;
+                if earlier {
+                    self.sift_up(k);
+                } else {
+                    self.sift_down(k);
+                }
+            }
+        }
+    }
+
+    /// Drop particle `i`'s event, if it has one.
+    pub fn remove(&mut self, i: u32) {
+        let iu = i as usize;
+        let Some(&k) = self.pos.get(iu) else { return };
+        if k == NOWHERE {
+            return;
+        }
+        self.take(k as usize);
     }
 
     pub fn peek_time(&self) -> Option<f64> {
-        self.heap.peek().map(|e| e.time)
+        self.heap.first().map(|e| e.time)
     }
 
     pub fn pop(&mut self) -> Option<Event> {
-        self.heap.pop()
+        if self.heap.is_empty() {
+            None
+        } else {
+            Some(self.take(0))
+        }
+    }
+
+    fn take(&mut self, k: usize) -> Event {
+        let last = self.heap.len() - 1;
+        self.swap(k, last);
+        let ev = self
+            .heap
+            .pop()
+            .unwrap_or_else(|| unreachable!("heap holds k"));
+        self.pos[ev.i as usize] = NOWHERE;
+        if k < self.heap.len() {
+            self.sift_down(k);
+            self.sift_up(k);
+        }
+        ev
+    }
+
+    fn swap(&mut self, a: usize, b: usize) {
+        self.heap.swap(a, b);
+        self.pos[self.heap[a].i as usize] = a as u32;
+        self.pos[self.heap[b].i as usize] = b as u32;
+    }
+
+    fn sift_up(&mut self, mut k: usize) {
+        while k > 0 {
+            let parent = (k - 1) / 2;
+            if self.heap[k].before(&self.heap[parent]) {
+                self.swap(k, parent);
+                k = parent;
+            } else {
+                break;
+            }
+        }
+    }
+
+    fn sift_down(&mut self, mut k: usize) {
+        let n = self.heap.len();
+        loop {
+            let (l, r) = (2 * k + 1, 2 * k + 2);
+            let mut m = k;
+            if l < n && self.heap[l].before(&self.heap[m]) {
+                m = l;
+            }
+            if r < n && self.heap[r].before(&self.heap[m]) {
+                m = r;
+            }
+            if m == k {
+                break;
+            }
+            self.swap(k, m);
+            k = m;
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -90,33 +189,33 @@ impl EventQueue {
     }
 
     /// Subtract `dt` from every queued time (clock rebase). Rounding is monotone, so the order of
-    /// events is kept (times that become equal keep their sequence order).
+    /// events is kept (times that become equal keep their sequence order): no reordering needed.
     pub fn shift(&mut self, dt: f64) {
-        let mut v = std::mem::take(&mut self.heap).into_vec();
-        for e in &mut v {
+        for e in &mut self.heap {
             e.time -= dt;
         }
-        self.heap = BinaryHeap::from(v);
     }
 
-    /// Drop stale events (those `keep` rejects) to bound memory.
-    pub fn retain(&mut self, keep: impl Fn(&Event) -> bool) {
-        self.heap.retain(|e| keep(e));
+    /// All queued events (for checkpoints).
+    pub fn events(&self) -> Vec<Event> {
+        self.heap.clone()
     }
 
-    /// All queued events in pop order (for checkpoints).
-    pub fn to_sorted_vec(&self) -> Vec<Event> {
-        let mut v = self.heap.clone().into_sorted_vec();
-        v.reverse();
-        v
-    }
-
-    /// Rebuild from events and the next sequence number (for checkpoints).
-    pub fn from_parts(events: Vec<Event>, seq: u64) -> EventQueue {
-        EventQueue {
-            heap: BinaryHeap::from(events),
-            seq,
+    /// Rebuild from events and the last sequence number (for checkpoints).
+    pub fn from_parts(n: usize, events: Vec<Event>, seq: u64) -> EventQueue {
+        let mut q = EventQueue::with_particles(n);
+        q.seq = seq;
+        for ev in events {
+            let iu = ev.i as usize;
+            if iu >= q.pos.len() {
+                q.pos.resize(iu + 1, NOWHERE);
+            }
+            q.heap.push(ev);
+            let k = q.heap.len() - 1;
+            q.pos[iu] = k as u32;
+            q.sift_up(k);
         }
+        q
     }
 
     pub fn seq(&self) -> u64 {
@@ -129,13 +228,64 @@ mod tests {
     use super::*;
 
     #[test]
-    fn pops_in_time_then_insertion_order() {
-        let mut q = EventQueue::default();
+    fn pops_in_time_then_insertion_order_and_replaces() {
+        let mut q = EventQueue::with_particles(4);
         q.push(2.0, 0, 0, EventKind::Wall(WallId::Bottom));
         q.push(1.0, 1, 0, EventKind::Wall(WallId::Bottom));
         q.push(1.0, 2, 0, EventKind::Wall(WallId::Bottom));
-        q.shift(0.5);
-        let order: Vec<u32> = std::iter::from_fn(|| q.pop()).map(|e| e.i).collect();
-        assert_eq!(order, vec![1, 2, 0]);
+        q.push(5.0, 3, 0, EventKind::Wall(WallId::Bottom));
+        // Particle 3 predicted again, earlier; particle 1 later.
+        q.push(0.5, 3, 1, EventKind::Wall(WallId::Lid));
+        q.push(3.0, 1, 1, EventKind::Wall(WallId::Lid));
+        assert_eq!(q.len(), 4);
+        q.shift(0.25);
+        let order: Vec<(u32, f64)> = std::iter::from_fn(|| q.pop())
+            .map(|e| (e.i, e.time))
+            .collect();
+        assert_eq!(order, vec![(3, 0.25), (2, 0.75), (0, 1.75), (1, 2.75)]);
+    }
+
+    /// The indexed heap pops exactly what a reference (sort by time, then sequence) gives, on
+    /// random pushes, replacements and removals.
+    #[test]
+    fn matches_a_sorted_reference() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let n = 50;
+        let mut q = EventQueue::with_particles(n);
+        let mut reference: Vec<Option<(f64, u64)>> = vec![None; n];
+        let mut seq = 0;
+        for step in 0..20_000 {
+            let i = rng.random_range(0..n);
+            match rng.random_range(0..4) {
+                0 | 1 => {
+                    // Coarse times so that ties occur.
+                    let t = (rng.random_range(0..100) as f64) * 0.5;
+                    q.push(t, i as u32, 0, EventKind::Recheck);
+                    seq += 1;
+                    reference[i] = Some((t, seq));
+                }
+                2 => {
+                    q.remove(i as u32);
+                    reference[i] = None;
+                }
+                _ => {
+                    let want = reference
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(k, e)| e.map(|(t, s)| (t, s, k)))
+                        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    let got = q.pop();
+                    match (want, got) {
+                        (None, None) => {}
+                        (Some((t, s, k)), Some(e)) => {
+                            assert_eq!((e.time, e.seq, e.i as usize), (t, s, k), "step {step}");
+                            reference[k] = None;
+                        }
+                        (w, g) => panic!("step {step}: {w:?} vs {g:?}"),
+                    }
+                }
+            }
+        }
     }
 }

@@ -184,6 +184,9 @@ pub struct World {
     pub root_tol: f64,
     /// Put a particle exactly onto the wall after a wall collision (physics.md §4.2).
     pub position_correction: bool,
+    /// Whether the slip at side and end walls includes the box velocity (physical), or treats
+    /// those walls as at rest (the rotating model of the 1998 Bizon et al. code).
+    pub moving_wall_slip: bool,
     /// Whether particles collide with each other (false for single-particle scenes).
     pub pairs: bool,
     /// Cells are at least this many diameters wide.

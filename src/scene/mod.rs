@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
 
-use crate::config::{validate_common, ConfigError, Params, Units};
+use crate::config::{validate_common, ConfigError, Params, Units, WallSlip};
 use crate::engine::{Container, ParticleState, Walls, World};
 use crate::physics::model::{Material, Restitution, RestitutionLaw, TcModel};
 
@@ -73,7 +73,11 @@ pub const SCENES: &[SceneInfo] = &[
 ];
 
 fn map_defaults() -> Params {
-    Params { n: 1, warmup_cycles: 0, ..Params::paper() }
+    Params {
+        n: 1,
+        warmup_cycles: 0,
+        ..Params::paper()
+    }
 }
 
 fn single_defaults() -> Params {
@@ -349,6 +353,7 @@ fn world_from(p: &Params, u: &Units, walls: Walls, pairs: bool) -> Result<World,
         max_event_rate: p.max_event_rate * u.time,
         root_tol: p.plate_root_tol * period,
         position_correction: p.position_correction,
+        moving_wall_slip: p.sidewall_slip == WallSlip::Moving,
         pairs,
         cell_factor: p.cell_factor,
         period,
