@@ -87,6 +87,10 @@ impl Checkpoint {
         };
         let tmp = path.with_extension("tmp");
         let text = toml::to_string(self).map_err(|e| err(std::io::Error::other(e)))?;
+        if path.exists() && !path.is_file() {
+            // A device or pipe (`/dev/null`): renaming over it would replace it.
+            return std::fs::write(path, text).map_err(err);
+        }
         let mut f = std::fs::File::create(&tmp).map_err(err)?;
         f.write_all(text.as_bytes()).map_err(err)?;
         f.sync_all().map_err(err)?;

@@ -83,8 +83,14 @@ fn check_output(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-/// Write a file atomically: to a temporary name beside it, then rename.
+/// Write a file atomically: to a temporary name beside it, then rename. A target that exists
+/// but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO) is written directly: renaming
+/// over it would replace the device or pipe.
 fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    if path.exists() && !path.is_file() {
+        return std::fs::write(path, text)
+            .with_context(|| format!("cannot write {}", path.display()));
+    }
     let tmp = path.with_extension("json.tmp");
     std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;

@@ -335,3 +335,163 @@ fn interrupt_flushes_summary_recording_and_checkpoint() {
     let r: serde_json::Value = serde_json::from_slice(&resumed.stdout).unwrap();
     assert!(r["events"]["ball_ball"].as_u64() > s["events"]["ball_ball"].as_u64());
 }
+
+/// A truncated or corrupt recording given to `inspect`: a clear error or a partial read, never a
+/// panic.
+#[test]
+fn inspect_refuses_corrupt_recordings_clearly() {
+    let garbage = tmp("garbage.rrd");
+    std::fs::write(&garbage, b"this is not a rerun recording at all").unwrap();
+    let out = bin().arg("inspect").arg(&garbage).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(
+        stderr.contains("garbage.rrd"),
+        "the error names the file: {stderr}"
+    );
+    let missing = bin()
+        .arg("inspect")
+        .arg(tmp("missing.rrd"))
+        .output()
+        .unwrap();
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("missing.rrd"));
+    // Truncated: a real recording cut in half.
+    let rec = tmp("whole.rrd");
+    let made = bin()
+        .args([
+            "run",
+            "single",
+            "--cycles",
+            "10",
+            "--quiet",
+            "--force",
+            "--summary",
+        ])
+        .arg(tmp("whole.json"))
+        .arg("--out")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let bytes = std::fs::read(&rec).unwrap();
+    let cut = tmp("cut.rrd");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = bin().arg("inspect").arg(&cut).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    if !out.status.success() {
+        assert!(stderr.contains("cut.rrd"), "{stderr}");
+    }
+}
+
+/// SIGTERM stops a run as cleanly as SIGINT.
+#[test]
+fn summary_to_a_device_is_written_not_replaced() {
+    // Renaming a temporary file over /dev/null would replace the device node.
+    let out = bin()
+        .args([
+            "run",
+            "single",
+            "--cycles",
+            "2",
+            "--quiet",
+            "--no-record",
+            "--force",
+            "--summary",
+            "/dev/null",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let meta = std::fs::metadata("/dev/null").unwrap();
+    assert!(!meta.is_file(), "/dev/null was replaced by a regular file");
+}
+
+#[test]
+fn sigterm_flushes_the_summary() {
+    let summary = tmp("term.json");
+    let _ = std::fs::remove_file(&summary);
+    let child = bin()
+        .args([
+            "run",
+            "monolayer",
+            "--cycles",
+            "1000000",
+            "--quiet",
+            "--no-record",
+            "--summary",
+        ])
+        .arg(&summary)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["interrupted"], true);
+}
+
+/// Same seed, same build: the recordings hold the same content (the files differ only in the
+/// recording id and wall-clock metadata Rerun writes).
+#[test]
+fn recordings_are_deterministic() {
+    let mut reports = Vec::new();
+    let mut csvs = Vec::new();
+    for k in 0..2 {
+        let rec = tmp(&format!("det{k}.rrd"));
+        let csv = tmp(&format!("det{k}.csv"));
+        let made = bin()
+            .args([
+                "run",
+                "monolayer",
+                "--cycles",
+                "20",
+                "--quiet",
+                "--force",
+                "--summary",
+            ])
+            .arg(tmp(&format!("det{k}.json")))
+            .arg("--out")
+            .arg(&rec)
+            .output()
+            .unwrap();
+        assert!(
+            made.status.success(),
+            "{}",
+            String::from_utf8_lossy(&made.stderr)
+        );
+        let out = bin()
+            .args(["inspect", "--json", "--force", "--events"])
+            .arg(&csv)
+            .arg(&rec)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let mut r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        r["path"] = serde_json::Value::Null;
+        reports.push(r);
+        csvs.push(std::fs::read(&csv).unwrap());
+    }
+    assert_eq!(reports[0], reports[1]);
+    assert!(csvs[0].len() > 1000);
+    assert_eq!(csvs[0], csvs[1], "event streams differ");
+}
