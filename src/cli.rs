@@ -36,6 +36,8 @@ pub enum Command {
     Merge(MergeArgs),
     /// Rerun the paper (van Zon et al. 2004): Figs. 1-4, results.json/csv and report.md.
     Reproduce(ReproduceArgs),
+    /// Speed against error: each scene and accuracy knob, as a table.
+    Bench(BenchArgs),
 }
 
 /// What to record and where (shared by `run` and `resume`).
@@ -285,4 +287,14 @@ pub struct ReproduceArgs {
     /// Overwrite a directory that already holds results.
     #[arg(long)]
     pub force: bool,
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct BenchArgs {
+    /// Print the table as JSON instead of Markdown.
+    #[arg(long)]
+    pub json: bool,
+    /// Short runs (a smoke test; the numbers are noisier).
+    #[arg(long)]
+    pub quick: bool,
 }

@@ -7,6 +7,7 @@
 //! leaves through sinks and observers.
 
 pub mod analysis;
+pub mod bench;
 pub mod checkpoint;
 pub mod cli;
 pub mod config;

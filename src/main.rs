@@ -15,8 +15,8 @@ use sidewall::analysis::map::{run_map, MapParams};
 use sidewall::analysis::measure::{MeasureOptions, Measurement};
 use sidewall::checkpoint::Checkpoint;
 use sidewall::cli::{
-    resolve_scene, validate_output, validate_run_length, Cli, Command, InspectArgs, LogEvents,
-    OutputArgs, ResumeArgs, RunArgs,
+    resolve_scene, validate_output, validate_run_length, BenchArgs, Cli, Command, InspectArgs,
+    LogEvents, OutputArgs, ResumeArgs, RunArgs,
 };
 use sidewall::engine::Simulation;
 use sidewall::record::{RecordConfig, Recorder};
@@ -50,7 +50,24 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Sweep(args) => sweep_command(&args),
         Command::Merge(args) => merge_command(&args),
         Command::Reproduce(args) => reproduce_command(&args),
+        Command::Bench(args) => bench_command(&args),
     }
+}
+
+fn bench_command(args: &BenchArgs) -> Result<ExitCode> {
+    let rows = sidewall::bench::bench(args.quick, |r| {
+        eprintln!(
+            "{:<18} {:<28} {:>10.3e} collisions/s  {:.2} s",
+            r.case, r.settings, r.collisions_per_s, r.wall_s
+        )
+    })?;
+    let text = if args.json {
+        serde_json::to_string_pretty(&rows)? + "\n"
+    } else {
+        sidewall::bench::to_markdown(&rows)
+    };
+    print_out(&text)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Print to stdout; a closed pipe (`| head`) is not an error.

@@ -495,3 +495,23 @@ fn recordings_are_deterministic() {
     assert!(csvs[0].len() > 1000);
     assert_eq!(csvs[0], csvs[1], "event streams differ");
 }
+
+/// `bench --quick --json` prints a row per scene and knob with its error measures.
+#[test]
+fn bench_prints_the_speed_against_error_table() {
+    let out = bin().args(["bench", "--quick", "--json"]).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = rows.as_array().unwrap();
+    for case in ["monolayer", "single", "plate", "cooling", "map"] {
+        assert!(rows.iter().any(|r| r["case"] == case), "no row for {case}");
+    }
+    for r in rows.iter().filter(|r| r["case"] == "monolayer") {
+        assert!(r["collisions"].as_u64().unwrap() > 0);
+        assert!(r["ledger_rel_error"].as_f64().unwrap() < 1e-8);
+    }
+}
