@@ -8,12 +8,7 @@ mod common;
 use common::{options, run_ok, setup, Collisions};
 use glam::DVec3;
 use sidewall::checkpoint::Checkpoint;
-use sidewall::engine::{
-    CollisionKind, Container, ParticleState, SimTime, Simulation, Walls, World,
-};
-use sidewall::physics::model::{
-    Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential,
-};
+use sidewall::engine::{CollisionKind, ParticleState, SimTime, Simulation, World};
 use sidewall::run::{run_sim, Observer, Schedule};
 
 /// A ball lying on the plate, moving with it, at t = 0 (plate at its mean, moving up).
@@ -117,47 +112,7 @@ fn dense_pile_at_low_gamma() {
 }
 
 fn free_world(e: f64, mu: f64) -> World {
-    let mat = Material {
-        restitution: Restitution {
-            e_min: e,
-            law: RestitutionLaw::Constant,
-            v_scale: 1.0,
-        },
-        mu,
-        beta0: 0.35,
-    };
-    World {
-        radius: 0.5,
-        gravity: DVec3::ZERO,
-        container: Container {
-            width: 20.0,
-            gap: 20.0,
-            height: 20.0,
-            walls: Walls {
-                ends: true,
-                sides: true,
-                lid: true,
-            },
-            amp: 0.0,
-            omega: 0.0,
-        },
-        ball: mat,
-        wall: mat,
-        bottom: mat,
-        tc: TcModel {
-            tc: 0.0,
-            scope: TcScope::All,
-            tangential: TcTangential::Smooth,
-        },
-        v_floor: 0.0,
-        max_event_rate: 1e9,
-        root_tol: 1e-14,
-        position_correction: true,
-        moving_wall_slip: true,
-        pairs: true,
-        cell_factor: 1.0,
-        period: 1.0,
-    }
+    common::bare_world([20.0; 3], e, mu, mu, true, 1.0)
 }
 
 fn state(r: [f64; 3], v: [f64; 3]) -> ParticleState {

@@ -6,12 +6,7 @@ mod common;
 
 use common::{options, run_ok, setup, Collisions, OnObserve};
 use glam::DVec3;
-use sidewall::engine::{
-    CollisionKind, Container, ParticleState, SimTime, Simulation, Walls, World,
-};
-use sidewall::physics::model::{
-    Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential,
-};
+use sidewall::engine::{CollisionKind, ParticleState, SimTime, Simulation, World};
 
 /// Impact times of a ball dropped from rest with its centre at 1.5 d onto the static plate
 /// (g = d = 1), from the scene with the given overrides.
@@ -110,47 +105,7 @@ fn static_plate_drop_velocity_law_with_tc() {
 }
 
 fn sidewall_world(mu_w: f64) -> World {
-    let mat = |mu| Material {
-        restitution: Restitution {
-            e_min: 0.7,
-            law: RestitutionLaw::Constant,
-            v_scale: 1.0,
-        },
-        mu,
-        beta0: 0.35,
-    };
-    World {
-        radius: 0.5,
-        gravity: DVec3::ZERO,
-        container: Container {
-            width: 1000.0,
-            gap: 1.1,
-            height: 1000.0,
-            walls: Walls {
-                ends: true,
-                sides: true,
-                lid: true,
-            },
-            amp: 0.0,
-            omega: 0.0,
-        },
-        ball: mat(0.5),
-        wall: mat(mu_w),
-        bottom: mat(mu_w),
-        tc: TcModel {
-            tc: 0.0,
-            scope: TcScope::All,
-            tangential: TcTangential::Smooth,
-        },
-        v_floor: 0.0,
-        max_event_rate: 1e9,
-        root_tol: 1e-14,
-        position_correction: true,
-        moving_wall_slip: true,
-        pairs: false,
-        cell_factor: 1.0,
-        period: 1000.0,
-    }
+    common::bare_world([1000.0, 1.1, 1000.0], 0.7, 0.5, mu_w, false, 1000.0)
 }
 
 /// physics.md §5.9: a ball rattling between two sidewalls (no gravity): v_x is a staircase.

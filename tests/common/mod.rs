@@ -5,6 +5,10 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use sidewall::config::parse_set;
+use sidewall::engine::{Container, Walls, World};
+use sidewall::physics::model::{
+    Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential,
+};
 use sidewall::run::{run, Observation, Observer, RunOptions, Summary};
 use sidewall::scene::{self, Setup};
 
@@ -56,5 +60,59 @@ pub struct OnObserve<F: FnMut(&Observation<'_>)>(pub F);
 impl<F: FnMut(&Observation<'_>)> Observer for OnObserve<F> {
     fn observe(&mut self, obs: &Observation<'_>) {
         (self.0)(obs)
+    }
+}
+
+/// A closed static box without gravity, constant restitution `e`, beta0 = 0.35, TC off, no
+/// recoil floor: the bare engine for hand-built initial states. Ball friction `mu_ball`, wall
+/// friction `mu_wall`.
+pub fn bare_world(
+    size: [f64; 3],
+    e: f64,
+    mu_ball: f64,
+    mu_wall: f64,
+    pairs: bool,
+    period: f64,
+) -> World {
+    let mat = |mu| Material {
+        restitution: Restitution {
+            e_min: e,
+            law: RestitutionLaw::Constant,
+            v_scale: 1.0,
+        },
+        mu,
+        beta0: 0.35,
+    };
+    World {
+        radius: 0.5,
+        gravity: glam::DVec3::ZERO,
+        container: Container {
+            width: size[0],
+            gap: size[1],
+            height: size[2],
+            walls: Walls {
+                ends: true,
+                sides: true,
+                lid: true,
+            },
+            amp: 0.0,
+            omega: 0.0,
+        },
+        ball: mat(mu_ball),
+        wall: mat(mu_wall),
+        bottom: mat(mu_wall),
+        tc: TcModel {
+            tc: 0.0,
+            scope: TcScope::All,
+            tangential: TcTangential::Smooth,
+        },
+        v_floor: 0.0,
+        max_event_rate: 1e9,
+        root_tol: 1e-14,
+        position_correction: true,
+        moving_wall_slip: true,
+        pairs,
+        cell_factor: 1.0,
+        period,
     }
 }
