@@ -762,7 +762,9 @@ impl Observer for Measurement {
     }
 
     fn save(&self) -> Option<(String, toml::Value)> {
-        toml::Value::try_from(self.result()).ok().map(|v| ("measurement".to_string(), v))
+        toml::Value::try_from(self.result())
+            .ok()
+            .map(|v| ("measurement".to_string(), v))
     }
 
     fn load(&mut self, _name: &str, state: &toml::Value) -> Result<(), String> {
