@@ -48,7 +48,7 @@ fn config(out: &std::path::Path, frame_rate: f64) -> RecordConfig {
         connect: None,
         frame_rate,
         log_events: true,
-        channel_capacity: 1024,
+        ..RecordConfig::default()
     }
 }
 
@@ -226,7 +226,8 @@ fn monolayer_recording_matches_the_simulator() {
     let expected_frames = (duration * rate).round() as u64 + 1;
     assert_eq!(report.frames, expected_frames);
     assert_eq!(stats.frames_logged, expected_frames);
-    assert!(stats.bytes > 0 && stats.messages > expected_frames);
+    // Frames travel in batches: far fewer messages than frames.
+    assert!(stats.bytes > 0 && stats.messages > 0 && stats.messages < expected_frames);
     for e in ["histograms/vx", "histograms/vz", "counts/ball_ball"] {
         assert!(
             report
@@ -446,39 +447,75 @@ fn generate_blueprints() {
     }
 }
 
-/// Recording overhead and size: `cargo test --release --test record -- --ignored --nocapture
-/// overhead`.
+/// This thread's time on a CPU and time waiting for one (runnable), s, from the scheduler's
+/// statistics (Linux; zeros elsewhere).
+fn thread_sched_times() -> (f64, f64) {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+    let mut it = text
+        .split_whitespace()
+        .map(|x| x.parse::<f64>().unwrap_or(0.0) * 1e-9);
+    (it.next().unwrap_or(0.0), it.next().unwrap_or(0.0))
+}
+
+/// Recording overhead and size (issue 6: recorded wall time at most 1.25x the plain run):
+/// `cargo test --release --test record -- --ignored --nocapture overhead`. Runs the monolayer
+/// for 200 cycles plain (no frames), with frames at 1000 Hz but no observer (what stopping for
+/// frames costs the engine), and recorded; interleaved, medians of 7. For the recorded run it
+/// also splits the simulation thread's wall time into running, waiting for a CPU (taken by the
+/// recording threads or others) and blocked (back-pressure, start and finish). The machine is
+/// shared: repeat when compilers are running.
 #[test]
 #[ignore]
 fn overhead() {
     let setup = setup("monolayer");
     let duration = 200.0 / 50.0;
     let rate = 1000.0;
-    let mut plain = f64::INFINITY;
-    let mut recorded = f64::INFINITY;
+    let (mut plain, mut frames, mut recorded) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut running, mut waiting) = (Vec::new(), Vec::new());
     let mut bytes = 0;
     let mut collisions = 0;
-    for _ in 0..3 {
+    for _ in 0..7 {
         let t = Instant::now();
-        let s = run(&setup, &options(duration, rate), &mut []).unwrap();
-        plain = plain.min(t.elapsed().as_secs_f64());
+        let s = run(&setup, &options(duration, 0.0), &mut []).unwrap();
+        plain.push(t.elapsed().as_secs_f64());
         collisions = s.collisions;
+        let t = Instant::now();
+        run(&setup, &options(duration, rate), &mut []).unwrap();
+        frames.push(t.elapsed().as_secs_f64());
         let out = temp_path("overhead.rrd");
+        let (run0, wait0) = thread_sched_times();
         let t = Instant::now();
         let mut recorder = Recorder::start(&setup, &config(&out, rate)).unwrap();
         let s = run(&setup, &options(duration, rate), &mut [&mut recorder]).unwrap();
         let stats = recorder.finish(&s).unwrap();
-        recorded = recorded.min(t.elapsed().as_secs_f64());
+        recorded.push(t.elapsed().as_secs_f64());
+        let (run1, wait1) = thread_sched_times();
+        running.push(run1 - run0);
+        waiting.push(wait1 - wait0);
         bytes = stats.bytes;
         let _ = std::fs::remove_file(out);
     }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (plain, frames, recorded) = (
+        median(&mut plain),
+        median(&mut frames),
+        median(&mut recorded),
+    );
+    let (running, waiting) = (median(&mut running), median(&mut waiting));
     println!(
-        "monolayer 200 cycles ({collisions} collisions, {} frames): {plain:.3} s plain, \
-         {recorded:.3} s recorded, overhead ratio {:.2}; {bytes} bytes = {:.0} bytes per \
-         simulated second, {:.1} bytes per collision",
+        "monolayer 200 cycles ({collisions} collisions, {} frames), medians: {plain:.3} s plain, \
+         {frames:.3} s with frame stops ({:.2}x), {recorded:.3} s recorded, overhead ratio \
+         {:.2}; simulation thread while recording: {running:.3} s running, {waiting:.3} s \
+         waiting for a CPU, {:.3} s blocked; {bytes} bytes = {:.2} MB per simulated second, \
+         {:.1} bytes per collision",
         (duration * rate) as u64 + 1,
+        frames / plain,
         recorded / plain,
-        bytes as f64 / duration,
+        (recorded - running - waiting).max(0.0),
+        bytes as f64 / duration / 1e6,
         bytes as f64 / collisions as f64
     );
 }
@@ -499,5 +536,56 @@ fn sample_recordings() {
         let summary = run(&setup, &options(duration, 1000.0), &mut [&mut recorder]).unwrap();
         let stats = recorder.finish(&summary).unwrap();
         println!("wrote {} ({stats:?})", out.display());
+    }
+}
+
+/// What each entity of a recording costs (rows, bytes before compression):
+/// `SIDEWALL_RRD=file.rrd cargo test --release --test record -- --ignored --nocapture
+/// entity_sizes`.
+#[test]
+#[ignore]
+fn entity_sizes() {
+    let Some(path) = std::env::var_os("SIDEWALL_RRD") else {
+        return;
+    };
+    let rec = Recording::open(std::path::Path::new(&path)).unwrap();
+    let mut total = 0;
+    for (entity, rows, bytes) in rec.entity_sizes() {
+        total += bytes;
+        println!(
+            "{entity:28} {rows:>9} rows {bytes:>11} bytes {:>8.1} B/row",
+            bytes as f64 / rows.max(1) as f64
+        );
+    }
+    println!("total {total} bytes");
+}
+
+/// Where a recorded run's wall time goes: start, run, finish (draining what the logger has not
+/// written yet, the footer): `cargo test --release --test record -- --ignored --nocapture
+/// phases`.
+#[test]
+#[ignore]
+fn phases() {
+    let setup = setup("monolayer");
+    for cycles in [200.0, 500.0] {
+        let out = temp_path("phases.rrd");
+        let t = Instant::now();
+        let mut recorder = Recorder::start(&setup, &config(&out, 1000.0)).unwrap();
+        let started = t.elapsed().as_secs_f64();
+        let s = run(
+            &setup,
+            &options(cycles / 50.0, 1000.0),
+            &mut [&mut recorder],
+        )
+        .unwrap();
+        let ran = t.elapsed().as_secs_f64();
+        recorder.finish(&s).unwrap();
+        let done = t.elapsed().as_secs_f64();
+        println!(
+            "{cycles} cycles: start {started:.3} s, run {:.3} s, finish {:.3} s",
+            ran - started,
+            done - ran
+        );
+        let _ = std::fs::remove_file(out);
     }
 }

@@ -6,17 +6,24 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crossbeam_channel::Receiver;
-use rerun::external::arrow::array::{ArrayRef, BooleanArray, Float64Array, UInt32Array};
+use rerun::external::arrow::array::{
+    ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, UInt16Array,
+    UInt32Array,
+};
+use rerun::external::arrow::datatypes::{DataType, Field};
 use rerun::sink::LogSink;
 use rerun::{
     AnnotationContext, Arrows3D, BarChart, Boxes3D, Color, ComponentDescriptor, FillMode, Points3D,
     RecordingStream, RecordingStreamBuilder, Rgba32, Scalars, SerializedComponentBatch,
-    SerializedComponentColumn, SeriesLines, SeriesPoints, TextDocument, TimeColumn,
+    SeriesLines, SeriesPoints, TextDocument, TimeColumn,
 };
 
-use super::{paths, Event, Frame, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE};
-use super::{Summary, HISTOGRAM_EVERY};
-use crate::engine::{CollisionKind, WallId};
+use super::histogram::{BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
+use super::sink::RrdFileSink;
+use super::{paths, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE};
+use super::{SpareSenders, Summary, HISTOGRAM_EVERY, SPIN_EVERY};
+use crate::config::BandReference;
+use crate::engine::{CollisionKind, CollisionRecord, Container, WallId};
 use crate::scene::{SceneKind, Setup};
 
 /// How often (wall clock) the logger flushes: a flush is the only way to learn that the file
@@ -25,11 +32,6 @@ use crate::scene::{SceneKind, Setup};
 const HEALTH_CHECK: Duration = Duration::from_millis(250);
 /// How long a flush may wait for a slow viewer connection before the recording gives up.
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
-
-/// Histogram bins of v/σ: 0.1 wide over [-6, 6].
-const HIST_LO: f64 = -6.0;
-const HIST_WIDTH: f64 = 0.1;
-const HIST_BINS: usize = 120;
 
 /// Colours of the collision kinds, indexed by [`CollisionKind::index`].
 const KIND_COLORS: [Rgba32; 5] = [
@@ -57,18 +59,29 @@ pub(crate) fn connect_url(addr: &str) -> String {
     }
 }
 
-/// Open the recording stream on its sinks, with the scene's blueprint attached.
-pub(crate) fn open_stream(
-    setup: &Setup,
+/// Where a recording goes: the sinks, and the file sink again, which the logger closes itself to
+/// learn whether the file's end was written.
+pub(crate) struct Sinks {
+    sinks: Vec<Box<dyn LogSink>>,
+    file: Option<RrdFileSink>,
+}
+
+/// Open the outputs (on the caller's thread, so that a bad path or address is reported at once).
+pub(crate) fn open_sinks(
     cfg: &RecordConfig,
-) -> Result<RecordingStream, RecordError> {
+    failure: &Arc<OnceLock<String>>,
+) -> Result<Sinks, RecordError> {
     let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
+    let mut file = None;
     if let Some(path) = &cfg.out {
-        let sink = rerun::sink::FileSink::new(path).map_err(|e| RecordError::Create {
-            path: path.display().to_string(),
-            message: e.to_string(),
+        let sink = RrdFileSink::create(path, cfg.compress, failure.clone()).map_err(|message| {
+            RecordError::Create {
+                path: path.display().to_string(),
+                message,
+            }
         })?;
-        sinks.push(Box::new(sink));
+        sinks.push(Box::new(sink.clone()));
+        file = Some(sink);
     }
     if let Some(addr) = &cfg.connect {
         let url = connect_url(addr);
@@ -83,9 +96,19 @@ pub(crate) fn open_stream(
     if sinks.is_empty() {
         return Err(RecordError::NoDestination);
     }
-    let rec = RecordingStreamBuilder::new(application_id(setup.scene))
-        .recording_name(format!("{} seed {}", setup.scene, setup.params.seed))
-        .with_blueprint(super::blueprint_for(setup.kind))
+    Ok(Sinks { sinks, file })
+}
+
+/// Open the recording stream on its sinks, with the scene's blueprint attached.
+fn open_stream(
+    scene: &str,
+    name: String,
+    kind: SceneKind,
+    sinks: Vec<Box<dyn LogSink>>,
+) -> Result<RecordingStream, RecordError> {
+    let rec = RecordingStreamBuilder::new(application_id(scene))
+        .recording_name(name)
+        .with_blueprint(super::blueprint_for(kind))
         .set_sinks(sinks)
         .map_err(|e| RecordError::Start(e.to_string()))?;
     // Wall-clock time means nothing for a simulation and costs bytes on every row; `sim_time`
@@ -95,23 +118,81 @@ pub(crate) fn open_stream(
     Ok(rec)
 }
 
-/// Start the logger thread.
+/// How much lower than the simulation the recording threads run (Linux nice levels). The
+/// recording needs less than one core but runs on three threads (the logger, Rerun's batcher and
+/// its forwarding thread, which also encodes and writes the file); at the simulation's priority
+/// they took turns on its core and it waited for a CPU for about a third of its run (issue 6).
+/// At a lower priority the scheduler keeps them on the other core, and they still get all of it
+/// when nothing else runs.
+const RECORDING_NICE: i32 = 10;
+
+/// Lower the calling thread's priority (Linux: per thread, inherited by threads it spawns).
+#[cfg(target_os = "linux")]
+fn lower_thread_priority() {
+    extern "C" {
+        fn setpriority(which: i32, who: u32, prio: i32) -> i32;
+    }
+    const PRIO_PROCESS: i32 = 0;
+    // SAFETY: setpriority takes plain integers and touches no memory of ours; `who` = 0 is the
+    // calling thread on Linux. Failure (e.g. not permitted) only leaves the priority as it was.
+    let _ = unsafe { setpriority(PRIO_PROCESS, 0, RECORDING_NICE) };
+}
+
+#[cfg(not(target_os = "linux"))]
+fn lower_thread_priority() {}
+
+/// Start the logger thread: it lowers its priority, opens the recording stream (whose threads
+/// inherit that priority) and reports whether that worked before it starts logging.
 pub(crate) fn spawn(
-    rec: RecordingStream,
+    sinks: Sinks,
     setup: &Setup,
     cfg: &RecordConfig,
     rx: Receiver<Msg>,
+    spares: SpareSenders,
     failure: Arc<OnceLock<String>>,
 ) -> Result<JoinHandle<LoggerOutcome>, RecordError> {
-    let mut logger = Logger::new(rec, setup, cfg);
-    std::thread::Builder::new()
+    let Sinks { sinks, file } = sinks;
+    let mut logger = Logger::new(file, setup, cfg);
+    let scene = setup.scene.to_string();
+    let name = format!("{} seed {}", setup.scene, setup.params.seed);
+    let kind = setup.kind;
+    let (ready_tx, ready_rx) = crossbeam_channel::bounded(1);
+    let handle = std::thread::Builder::new()
         .name("sidewall-logger".into())
-        .spawn(move || logger.run(&rx, &failure))
-        .map_err(|e| RecordError::Start(format!("cannot spawn the logger thread: {e}")))
+        .spawn(move || {
+            lower_thread_priority();
+            match open_stream(&scene, name, kind, sinks) {
+                Ok(rec) => {
+                    logger.rec = Some(rec);
+                    let _ = ready_tx.send(Ok(()));
+                    logger.run(&rx, &spares, &failure)
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(e));
+                    LoggerOutcome {
+                        events_logged: 0,
+                        frames_logged: 0,
+                        error: Some("the recording did not start".to_string()),
+                    }
+                }
+            }
+        })
+        .map_err(|e| RecordError::Start(format!("cannot spawn the logger thread: {e}")))?;
+    let started = ready_rx
+        .recv()
+        .unwrap_or_else(|_| Err(RecordError::Start("the logger thread ended".to_string())));
+    match started {
+        Ok(()) => Ok(handle),
+        Err(e) => {
+            let _ = handle.join();
+            Err(e)
+        }
+    }
 }
 
 struct Logger {
     rec: Option<RecordingStream>,
+    file: Option<RrdFileSink>,
     target: String,
     description: String,
     single: bool,
@@ -122,11 +203,29 @@ struct Logger {
     /// Container geometry, m: (width, gap, height); plate: the drawn plate's centre (x, y).
     size: [f32; 3],
     plate_centre: [f32; 2],
-    vx: Vec<f64>,
-    vz: Vec<f64>,
+    /// Unit conversions from the engine's reduced units to SI: length (m), time (s), velocity
+    /// (m/s).
+    length: f64,
+    time: f64,
+    velocity: f64,
+    /// Drive period, reduced units (collision times are kept as cycle + tau).
+    period: f64,
+    container: Container,
+    /// The measurement band, reduced heights, and what they are measured from.
+    band: (f64, f64),
+    band_reference: BandReference,
+    /// Speed colours: the colour of speed / v_ref in [0, 1] at `SPEED_COLOURS` steps.
+    colours: Vec<u32>,
+    vx: BandHistogram,
+    vz: BandHistogram,
     events_logged: u64,
     frames_logged: u64,
+    /// Time of the last frame logged, s.
+    last_frame_s: f64,
 }
+
+/// Steps of the speed colour table (finer than 8-bit colour channels can show).
+const SPEED_COLOURS: usize = 1024;
 
 /// Whatever went wrong in the logger, as the message `failed()` reports.
 type LogResult = Result<(), String>;
@@ -136,7 +235,7 @@ fn rr<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T, String> {
 }
 
 impl Logger {
-    fn new(rec: RecordingStream, setup: &Setup, cfg: &RecordConfig) -> Logger {
+    fn new(file: Option<RrdFileSink>, setup: &Setup, cfg: &RecordConfig) -> Logger {
         let u = &setup.units;
         let c = &setup.world.container;
         // Colour scale: the plate's peak speed A·ω when driven (the natural velocity scale of a
@@ -156,7 +255,8 @@ impl Logger {
             target.push(connect_url(a));
         }
         Logger {
-            rec: Some(rec),
+            rec: None,
+            file,
             target: target.join(" and "),
             description: description(setup, v_ref),
             single: setup.single_particle(),
@@ -169,17 +269,37 @@ impl Logger {
                 (c.height * u.length) as f32,
             ],
             plate_centre: [(first.x * u.length) as f32, (first.y * u.length) as f32],
-            vx: Vec::new(),
-            vz: Vec::new(),
+            length: u.length,
+            time: u.time,
+            velocity: u.velocity(),
+            period: setup.world.period,
+            container: *c,
+            band: (setup.params.band_lo, setup.params.band_hi),
+            band_reference: setup.params.band_reference,
+            colours: (0..SPEED_COLOURS)
+                .map(|k| speed_color(k as f32 / (SPEED_COLOURS - 1) as f32).0 .0)
+                .collect(),
+            vx: BandHistogram::default(),
+            vz: BandHistogram::default(),
             events_logged: 0,
             frames_logged: 0,
+            last_frame_s: 0.0,
         }
     }
 
-    fn run(&mut self, rx: &Receiver<Msg>, failure: &OnceLock<String>) -> LoggerOutcome {
+    fn run(
+        &mut self,
+        rx: &Receiver<Msg>,
+        spares: &SpareSenders,
+        failure: &OnceLock<String>,
+    ) -> LoggerOutcome {
         // The description goes to the file at once, so that even a run cut short by a crash or a
         // full disk says what it was.
         let mut error = self.log_static().and_then(|()| self.flush()).err();
+        if let Some(e) = &error {
+            // Reported at once: the loop below only drains once an error is known.
+            let _ = failure.set(format!("writing {}: {e}", self.target));
+        }
         let mut last_check = Instant::now();
         while let Ok(msg) = rx.recv() {
             if error.is_some() {
@@ -189,8 +309,20 @@ impl Logger {
             }
             let finish = matches!(msg, Msg::Finish(_));
             let res = match msg {
-                Msg::Frame(f) => self.frame(&f),
-                Msg::Events(ev) => self.events(&ev),
+                Msg::Frames(mut f) => {
+                    let res = self.frames(&f);
+                    // Hand the buffers back; if the simulation has enough spares, drop them.
+                    f.heads.clear();
+                    f.states.clear();
+                    let _ = spares.frames.try_send(f);
+                    res
+                }
+                Msg::Events(mut ev) => {
+                    let res = self.events(&ev);
+                    ev.clear();
+                    let _ = spares.events.try_send(ev);
+                    res
+                }
                 Msg::Finish(s) => self.finish(&s),
             };
             if let Err(e) = res {
@@ -206,12 +338,18 @@ impl Logger {
                 break;
             }
         }
-        // Dropping the last handle writes the .rrd footer; flush first so nothing is lost.
+        // Flush so that nothing is lost, then write the .rrd footer.
         if let Some(rec) = self.rec.take() {
-            if let Err(e) = rec.flush_with_timeout(FLUSH_TIMEOUT) {
+            let mut end = rec
+                .flush_with_timeout(FLUSH_TIMEOUT)
+                .map_err(|e| e.to_string());
+            if let Some(file) = self.file.take() {
+                end = end.and(file.close());
+            }
+            if let Err(e) = end {
                 if error.is_none() {
-                    error = Some(e.to_string());
                     let _ = failure.set(format!("writing {}: {e}", self.target));
+                    error = Some(e);
                 }
             }
             drop(rec);
@@ -233,9 +371,9 @@ impl Logger {
         self.rec()?
             .flush_with_timeout(FLUSH_TIMEOUT)
             .map_err(|e| match e {
-                // What Rerun's file sink reports once its writer thread hit a write error.
+                // What the file sink reports once a write failed.
                 rerun::sink::SinkFlushError::Failed { message }
-                    if message.contains("shut down") =>
+                    if message.starts_with("cannot write") =>
                 {
                     format!("the file writer failed (disk full or file size limit?): {message}")
                 }
@@ -256,6 +394,16 @@ impl Logger {
                 CollisionKind::ALL.map(|k| (k.index() as u16, k.name(), KIND_COLORS[k.index()])),
             ),
         ))?;
+        // What does not change from frame to frame is logged once: radii, the container's size
+        // and look (only its centre moves).
+        rr(rec.log_static(
+            paths::BALLS,
+            &Points3D::update_fields().with_radii([self.radius]),
+        ))?;
+        rr(rec.log_static(
+            paths::SPINS,
+            &Arrows3D::update_fields().with_radii([self.radius * 0.15]),
+        ))?;
         // Contact points are drawn small; one static radius instead of one per row.
         rr(rec.log_static(
             paths::EVENTS,
@@ -264,6 +412,7 @@ impl Logger {
         rr(rec.log_static(
             paths::CONTAINER,
             &Boxes3D::update_fields()
+                .with_half_sizes([self.container_half_size()])
                 .with_fill_mode(if self.plate {
                     FillMode::Solid
                 } else {
@@ -307,86 +456,194 @@ impl Logger {
         Ok(())
     }
 
-    fn frame(&mut self, f: &Frame) -> LogResult {
-        let rec = self.rec()?;
-        rec.set_duration_secs(TIMELINE, f.t);
-        let colors = f
-            .velocities
-            .iter()
-            .map(|v| speed_color((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() / self.v_ref));
-        rr(rec.log(
-            paths::BALLS,
-            &Points3D::new(f.positions.iter().copied())
-                .with_radii([self.radius])
-                .with_colors(colors),
-        ))?;
-        // Arrow length (d/2)·|ω|/ω_ref with ω_ref = v_ref/(d/2): a ball rolling at the reference
-        // speed shows an arrow one radius long.
-        let scale = self.radius * self.radius / self.v_ref;
-        rr(rec.log(
-            paths::SPINS,
-            &Arrows3D::from_vectors(
-                f.spins
-                    .iter()
-                    .map(|w| [w[0] * scale, w[1] * scale, w[2] * scale]),
-            )
-            .with_origins(f.positions.iter().copied())
-            .with_radii([self.radius * 0.15]),
-        ))?;
-        let [w, g, h] = self.size;
-        let z = f.z_box as f32;
-        let container = if self.plate {
-            // No walls: a thin square plate, 20 d across, under the ball's starting point.
+    /// Half size of the drawn container, m: the box, or a thin square plate 20 d across.
+    fn container_half_size(&self) -> [f32; 3] {
+        if self.plate {
             let half = 10.0 * 2.0 * self.radius;
-            let t = 0.05 * self.radius;
-            Boxes3D::from_centers_and_half_sizes(
-                [[self.plate_centre[0], self.plate_centre[1], z - t]],
-                [[half, half, t]],
-            )
+            [half, half, 0.05 * self.radius]
         } else {
-            Boxes3D::from_centers_and_half_sizes(
-                [[w / 2.0, g / 2.0, z + h / 2.0]],
-                [[w / 2.0, g / 2.0, h / 2.0]],
+            let [w, g, h] = self.size;
+            [w / 2.0, g / 2.0, h / 2.0]
+        }
+    }
+
+    /// Centre of the drawn container when the box bottom is at `z` (m).
+    fn container_centre(&self, z: f32) -> [f32; 3] {
+        if self.plate {
+            // Under the ball's starting point, its top face at the plate height.
+            let t = 0.05 * self.radius;
+            [self.plate_centre[0], self.plate_centre[1], z - t]
+        } else {
+            let [w, g, h] = self.size;
+            [w / 2.0, g / 2.0, z + h / 2.0]
+        }
+    }
+
+    /// A batch of frames: one `send_columns` per entity, N instances per row on `box/balls` and
+    /// `box/spins`, one row per frame everywhere.
+    fn frames(&mut self, f: &Frames) -> LogResult {
+        let k = f.heads.len();
+        if k == 0 {
+            return Ok(());
+        }
+        let n = f.states.len() / k;
+        debug_assert_eq!(n * k, f.states.len(), "every frame holds every ball");
+        let rec = self.rec()?.clone();
+        let times = [TimeColumn::new_duration_secs(
+            TIMELINE,
+            f.heads.iter().map(|h| h.t_s),
+        )];
+        let rows = || std::iter::repeat_n(n, k);
+        self.last_frame_s = f.heads[k - 1].t_s;
+
+        let (len, vel, inv_t) = (self.length, self.velocity, 1.0 / self.time);
+        let mut positions = Vec::with_capacity(3 * n * k);
+        let mut colours = Vec::with_capacity(n * k);
+        let top = (SPEED_COLOURS - 1) as f64;
+        let colour_scale = vel / f64::from(self.v_ref) * top;
+        for s in &f.states {
+            positions.extend_from_slice(&[
+                (s.r.x * len) as f32,
+                (s.r.y * len) as f32,
+                (s.r.z * len) as f32,
+            ]);
+            let at = (s.v.length() * colour_scale).min(top) as usize;
+            colours.push(self.colours[at]);
+        }
+        // Spins on every SPIN_EVERY-th frame (counted from the first): arrows need their own
+        // copy of the centres, which would otherwise double what a frame costs.
+        let spin_frames: Vec<usize> = (0..k)
+            .filter(|i| (self.frames_logged + *i as u64) % SPIN_EVERY == 0)
+            .collect();
+        if !spin_frames.is_empty() {
+            // Arrow length (d/2)·|ω|/ω_ref with ω_ref = v_ref/(d/2): a ball rolling at the
+            // reference speed shows an arrow one radius long.
+            let spin_scale = inv_t * f64::from(self.radius * self.radius / self.v_ref);
+            let mut vectors = Vec::with_capacity(3 * n * spin_frames.len());
+            let mut origins = Vec::with_capacity(3 * n * spin_frames.len());
+            for &i in &spin_frames {
+                origins.extend_from_slice(&positions[3 * n * i..3 * n * (i + 1)]);
+                for s in &f.states[n * i..n * (i + 1)] {
+                    vectors.extend_from_slice(&[
+                        (s.w.x * spin_scale) as f32,
+                        (s.w.y * spin_scale) as f32,
+                        (s.w.z * spin_scale) as f32,
+                    ]);
+                }
+            }
+            let rows = || std::iter::repeat_n(n, spin_frames.len());
+            rr(rec.send_columns(
+                paths::SPINS,
+                [TimeColumn::new_duration_secs(
+                    TIMELINE,
+                    spin_frames.iter().map(|&i| f.heads[i].t_s),
+                )],
+                [
+                    rr(SerializedComponentBatch::new(
+                        vec3_array(vectors),
+                        Arrows3D::descriptor_vectors(),
+                    )
+                    .partitioned(rows()))?,
+                    rr(SerializedComponentBatch::new(
+                        vec3_array(origins),
+                        Arrows3D::descriptor_origins(),
+                    )
+                    .partitioned(rows()))?,
+                ],
+            ))?;
+        }
+        rr(rec.send_columns(
+            paths::BALLS,
+            times.clone(),
+            [
+                rr(SerializedComponentBatch::new(
+                    vec3_array(positions),
+                    Points3D::descriptor_positions(),
+                )
+                .partitioned(rows()))?,
+                rr(SerializedComponentBatch::new(
+                    Arc::new(UInt32Array::from(colours)),
+                    Points3D::descriptor_colors(),
+                )
+                .partitioned(rows()))?,
+            ],
+        ))?;
+        let c = self.container;
+        let z_box: Vec<f64> = f.heads.iter().map(|h| c.z_box(c.omega * h.tau)).collect();
+        let centres = z_box
+            .iter()
+            .flat_map(|&z| self.container_centre((z * len) as f32))
+            .collect();
+        rr(rec.send_columns(
+            paths::CONTAINER,
+            times.clone(),
+            [rr(SerializedComponentBatch::new(
+                vec3_array(centres),
+                Boxes3D::descriptor_centers(),
             )
-        };
-        rr(rec.log(paths::CONTAINER, &container))?;
-        for k in CollisionKind::ALL {
-            rr(rec.log(
-                format!("{}/{}", paths::COUNTS, k.name()),
-                &Scalars::single(f.counts[k.index()] as f64),
+            .column_of_unit_batches())?],
+        ))?;
+        for kind in CollisionKind::ALL {
+            let counts = f.heads.iter().map(|h| h.counts[kind.index()] as f64);
+            rr(rec.send_columns(
+                format!("{}/{}", paths::COUNTS, kind.name()),
+                times.clone(),
+                rr(Scalars::new(counts).columns_of_unit_batches())?,
             ))?;
         }
         if self.single {
-            if let (Some(v), Some(s)) = (f.velocities.first(), f.spins.first()) {
-                let vals = [v[0], v[1], v[2], s[0], s[1], s[2]];
-                for (name, x) in BALL_SERIES.iter().zip(vals) {
-                    rr(rec.log(
+            let first = |frame: usize| f.states[frame * n];
+            let series: [&dyn Fn(usize) -> f64; 6] = [
+                &|i| first(i).v.x * vel,
+                &|i| first(i).v.y * vel,
+                &|i| first(i).v.z * vel,
+                &|i| first(i).w.x * inv_t,
+                &|i| first(i).w.y * inv_t,
+                &|i| first(i).w.z * inv_t,
+            ];
+            if n > 0 {
+                for (name, value) in BALL_SERIES.iter().zip(series) {
+                    // Through f32, as the per-frame values always were.
+                    let v = (0..k).map(|i| f64::from(value(i) as f32));
+                    rr(rec.send_columns(
                         format!("{}/{name}", paths::BALL),
-                        &Scalars::single(x as f64),
+                        times.clone(),
+                        rr(Scalars::new(v).columns_of_unit_batches())?,
                     ))?;
                 }
             }
-        } else {
-            for &(vx, vz) in &f.band {
-                self.vx.push(vx);
-                self.vz.push(vz);
-            }
+            self.frames_logged += k as u64;
+            return Ok(());
         }
-        self.frames_logged += 1;
-        if !self.single && self.frames_logged % HISTOGRAM_EVERY == 1 {
-            self.histograms()?;
+        let (lo, hi) = self.band;
+        for (i, (head, z)) in f.heads.iter().zip(z_box).enumerate() {
+            let z_ref = match self.band_reference {
+                BandReference::Mean => 0.0,
+                BandReference::Plate => z,
+            };
+            for s in &f.states[i * n..(i + 1) * n] {
+                if (lo..=hi).contains(&(s.r.z - z_ref)) {
+                    self.vx.push(s.v.x * vel);
+                    self.vz.push(s.v.z * vel);
+                }
+            }
+            self.frames_logged += 1;
+            if self.frames_logged % HISTOGRAM_EVERY == 1 {
+                self.histograms(head.t_s)?;
+            }
         }
         Ok(())
     }
 
-    /// Log the densities of v_x/σ_x and v_z/σ_z, σ² = <v²> over all samples so far.
-    fn histograms(&self) -> LogResult {
+    /// Log the densities of v_x/σ_x and v_z/σ_z at `t_s`, σ² = <v²> over all samples so far.
+    fn histograms(&self, t_s: f64) -> LogResult {
         let rec = self.rec()?;
+        rec.set_duration_secs(TIMELINE, t_s);
         let centres: Vec<f64> = (0..HIST_BINS)
             .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
             .collect();
         for (path, samples) in [(paths::HIST_VX, &self.vx), (paths::HIST_VZ, &self.vz)] {
-            let density = histogram(samples);
+            let density = samples.density();
             rr(rec.log(
                 path,
                 &BarChart::new(density)
@@ -397,51 +654,64 @@ impl Logger {
         Ok(())
     }
 
-    fn events(&mut self, ev: &[Event]) -> LogResult {
+    fn events(&mut self, ev: &[CollisionRecord]) -> LogResult {
         if ev.is_empty() {
             return Ok(());
         }
-        let rec = self.rec()?;
-        let times = TimeColumn::new_duration_secs(TIMELINE, ev.iter().map(|e| e.t));
-        let mut columns: Vec<SerializedComponentColumn> = rr(Points3D::new(
-            ev.iter()
-                .map(|e| [e.point[0] as f32, e.point[1] as f32, e.point[2] as f32]),
-        )
-        .with_class_ids(ev.iter().map(|e| e.kind.index() as u16))
-        .columns_of_unit_batches())?
-        .collect();
-        let f64_col = |name: &'static str, f: &dyn Fn(&Event) -> f64| -> Result<_, String> {
-            let a: ArrayRef = Arc::new(Float64Array::from_iter_values(ev.iter().map(f)));
-            rr(
-                SerializedComponentBatch::new(a, ComponentDescriptor::partial(name))
-                    .column_of_unit_batches(),
+        let rec = self.rec()?.clone();
+        let (len, period, time) = (self.length, self.period, self.time);
+        let t: Vec<f64> = ev.iter().map(|e| e.time.absolute(period) * time).collect();
+        let times = TimeColumn::new_duration_secs(TIMELINE, t.iter().copied());
+        let points = ev
+            .iter()
+            .flat_map(|e| {
+                [
+                    (e.point.x * len) as f32,
+                    (e.point.y * len) as f32,
+                    (e.point.z * len) as f32,
+                ]
+            })
+            .collect();
+        let unit = |a: ArrayRef, d: ComponentDescriptor| {
+            rr(SerializedComponentBatch::new(a, d).column_of_unit_batches())
+        };
+        let f64_col = |name: &'static str, f: &dyn Fn(&CollisionRecord) -> f64| {
+            unit(
+                Arc::new(Float64Array::from_iter_values(ev.iter().map(f))),
+                ComponentDescriptor::partial(name),
             )
         };
-        columns.push(f64_col(EV_T, &|e| e.t)?);
-        columns.push(f64_col(EV_VN, &|e| e.v_n)?);
-        columns.push(f64_col(EV_E, &|e| e.e)?);
-        columns.push(f64_col(EV_BETA, &|e| e.beta)?);
-        let i: ArrayRef = Arc::new(UInt32Array::from_iter_values(ev.iter().map(|e| e.i)));
-        columns.push(rr(SerializedComponentBatch::new(
-            i,
-            ComponentDescriptor::partial(EV_I),
-        )
-        .column_of_unit_batches())?);
-        // j: one value for ball-ball rows, none for wall rows (an empty list, not a sentinel).
-        let j: ArrayRef = Arc::new(UInt32Array::from_iter_values(ev.iter().filter_map(|e| e.j)));
-        columns.push(rr(SerializedComponentBatch::new(
-            j,
-            ComponentDescriptor::partial(EV_J),
-        )
-        .partitioned(ev.iter().map(|e| usize::from(e.j.is_some()))))?);
-        let tc: ArrayRef = Arc::new(BooleanArray::from(
-            ev.iter().map(|e| e.tc).collect::<Vec<_>>(),
-        ));
-        columns.push(rr(SerializedComponentBatch::new(
-            tc,
-            ComponentDescriptor::partial(EV_TC),
-        )
-        .column_of_unit_batches())?);
+        let vel = self.velocity;
+        let columns = [
+            unit(vec3_array(points), Points3D::descriptor_positions())?,
+            unit(
+                Arc::new(UInt16Array::from_iter_values(
+                    ev.iter().map(|e| e.kind.index() as u16),
+                )),
+                Points3D::descriptor_class_ids(),
+            )?,
+            unit(
+                Arc::new(Float64Array::from(t)),
+                ComponentDescriptor::partial(EV_T),
+            )?,
+            f64_col(EV_VN, &|e| e.vn * vel)?,
+            f64_col(EV_E, &|e| e.e)?,
+            f64_col(EV_BETA, &|e| e.beta)?,
+            unit(
+                Arc::new(UInt32Array::from_iter_values(ev.iter().map(|e| e.i))),
+                ComponentDescriptor::partial(EV_I),
+            )?,
+            // j: one value for ball-ball rows, none for wall rows (an empty list, not a sentinel).
+            rr(SerializedComponentBatch::new(
+                Arc::new(UInt32Array::from_iter_values(ev.iter().filter_map(|e| e.j))),
+                ComponentDescriptor::partial(EV_J),
+            )
+            .partitioned(ev.iter().map(|e| usize::from(e.j.is_some()))))?,
+            unit(
+                Arc::new(BooleanArray::from_iter(ev.iter().map(|e| Some(e.tc)))),
+                ComponentDescriptor::partial(EV_TC),
+            )?,
+        ];
         rr(rec.send_columns(paths::EVENTS, [times.clone()], columns))?;
         self.events_logged += ev.len() as u64;
 
@@ -453,28 +723,33 @@ impl Logger {
 
     /// Post-collision velocity and spin of the single ball, and markers at the collision
     /// instants (on the v_x curve, so that the staircase's steps are labelled by wall).
-    fn ball_series(&self, ev: &[Event], times: &TimeColumn) -> LogResult {
+    fn ball_series(&self, ev: &[CollisionRecord], times: &TimeColumn) -> LogResult {
         let rec = self.rec()?;
-        let comps: [&dyn Fn(&Event) -> f64; 6] = [
-            &|e| e.v_i[0],
-            &|e| e.v_i[1],
-            &|e| e.v_i[2],
-            &|e| e.w_i[0],
-            &|e| e.w_i[1],
-            &|e| e.w_i[2],
+        let (vel, inv_t) = (self.velocity, 1.0 / self.time);
+        let comps: [&dyn Fn(&CollisionRecord) -> f64; 6] = [
+            &|e| e.v_i.x * vel,
+            &|e| e.v_i.y * vel,
+            &|e| e.v_i.z * vel,
+            &|e| e.w_i.x * inv_t,
+            &|e| e.w_i.y * inv_t,
+            &|e| e.w_i.z * inv_t,
         ];
         for (name, f) in BALL_SERIES.iter().zip(comps) {
             let cols = rr(Scalars::new(ev.iter().map(f)).columns_of_unit_batches())?;
             rr(rec.send_columns(format!("{}/{name}", paths::BALL), [times.clone()], cols))?;
         }
+        let (period, time) = (self.period, self.time);
         for k in CollisionKind::ALL {
-            let of_kind: Vec<&Event> = ev.iter().filter(|e| e.kind == k).collect();
+            let of_kind: Vec<&CollisionRecord> = ev.iter().filter(|e| e.kind == k).collect();
             if of_kind.is_empty() {
                 continue;
             }
-            let t = TimeColumn::new_duration_secs(TIMELINE, of_kind.iter().map(|e| e.t));
+            let t = TimeColumn::new_duration_secs(
+                TIMELINE,
+                of_kind.iter().map(|e| e.time.absolute(period) * time),
+            );
             let cols =
-                rr(Scalars::new(of_kind.iter().map(|e| e.v_i[0])).columns_of_unit_batches())?;
+                rr(Scalars::new(of_kind.iter().map(|e| e.v_i.x * vel)).columns_of_unit_batches())?;
             rr(rec.send_columns(marker_path(k), [t], cols))?;
         }
         Ok(())
@@ -482,7 +757,7 @@ impl Logger {
 
     fn finish(&mut self, s: &Summary) -> LogResult {
         if !self.single && self.frames_logged > 0 {
-            self.histograms()?;
+            self.histograms(self.last_frame_s)?;
         }
         let rec = self.rec()?;
         let json = rr(serde_json::to_string_pretty(s))?;
@@ -531,27 +806,15 @@ pub(crate) fn marker_path(k: CollisionKind) -> String {
     format!("{}/collisions/{}", paths::BALL, short_name(k))
 }
 
-/// Density of v/σ in 0.1-wide bins over [-6, 6], σ² = <v²>; samples outside are not shown but
-/// count in the normalisation, so the bars integrate to the fraction inside.
-fn histogram(samples: &[f64]) -> Vec<f64> {
-    let mut bins = vec![0.0; HIST_BINS];
-    let n = samples.len();
-    if n == 0 {
-        return bins;
-    }
-    let sigma = (samples.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
-    if sigma <= 0.0 {
-        return bins;
-    }
-    for v in samples {
-        let b = ((v / sigma - HIST_LO) / HIST_WIDTH).floor();
-        if b >= 0.0 && (b as usize) < HIST_BINS {
-            bins[b as usize] += 1.0;
-        }
-    }
-    let norm = 1.0 / (n as f64 * HIST_WIDTH);
-    bins.iter_mut().for_each(|b| *b *= norm);
-    bins
+/// A column of 3-vectors (positions, vectors, centres) from flat x, y, z values, without copying.
+fn vec3_array(flat: Vec<f32>) -> ArrayRef {
+    let item = Arc::new(Field::new("item", DataType::Float32, false));
+    Arc::new(FixedSizeListArray::new(
+        item,
+        3,
+        Arc::new(Float32Array::from(flat)),
+        None,
+    ))
 }
 
 /// A perceptually ordered blue-to-yellow-to-red ramp for speed / v_ref in [0, 1].
@@ -603,7 +866,8 @@ fn description(setup: &Setup, v_ref: f64) -> String {
          seconds. Time unit of the engine sqrt(d/g) = {tu:.6e} s.\n\n\
          - `box/balls`: ball centres, radius d/2, coloured by speed (blue 0 → red ≥ {v_ref:.4} \
          m/s, the plate's peak speed A·ω when driven).\n\
-         - `box/spins`: spin arrows, length (d/2)·|ω|/ω_ref, ω_ref = {w_ref:.4e} rad/s.\n\
+         - `box/spins`: spin arrows, length (d/2)·|ω|/ω_ref, ω_ref = {w_ref:.4e} rad/s, every \
+         {spin_every} frames.\n\
          - `box/container`: the container at z_box(t) = A sin(ωt), A = {amp:.4e} m.\n\
          - `events/collisions`: one row per collision: contact point, `class_ids` = kind \
          ({kinds}), `t` [s], `i`, `j` (empty for walls), `v_n` [m/s], `e`, `beta`, `tc`.\n\
@@ -623,6 +887,7 @@ fn description(setup: &Setup, v_ref: f64) -> String {
         walls = walls.join(", "),
         tu = u.time,
         w_ref = v_ref / (setup.world.radius * u.length),
+        spin_every = SPIN_EVERY,
         amp = setup.world.container.amp * u.length,
         blo = p.band_lo,
         bhi = p.band_hi,
@@ -635,27 +900,6 @@ fn description(setup: &Setup, v_ref: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn histogram_of_a_gaussian_integrates_to_one() {
-        // Deterministic, roughly normal samples: sums of uniforms.
-        let mut x = 1u64;
-        let mut next = || {
-            x = x
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let samples: Vec<f64> = (0..20000)
-            .map(|_| (0..12).map(|_| next()).sum::<f64>() - 6.0)
-            .collect();
-        let h = histogram(&samples);
-        let total: f64 = h.iter().sum::<f64>() * HIST_WIDTH;
-        assert!((total - 1.0).abs() < 1e-3, "{total}");
-        // The peak is near v = 0 at about 1/sqrt(2 pi).
-        let peak = h[59].max(h[60]);
-        assert!((peak - 0.3989).abs() < 0.03, "{peak}");
-    }
 
     #[test]
     fn connect_urls() {

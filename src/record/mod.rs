@@ -3,15 +3,23 @@
 //! (`inspect`, CSV export of the events).
 //!
 //! Owns everything that touches `rerun`; no other module imports it. The simulation thread only
-//! converts engine records into owned plain-data messages and sends them over a bounded channel
-//! (back-pressure: the simulation waits rather than dropping anything) to the `sidewall-logger`
-//! thread, which owns the `RecordingStream` and its `sim_time` timeline.
+//! copies engine records (collisions, particle states) into reused buffers and sends them in
+//! batches over a bounded channel (back-pressure: the simulation waits rather than dropping
+//! anything) to the `sidewall-logger` thread, which converts units and colours, owns the
+//! `RecordingStream` and its `sim_time` timeline, and sends every entity's rows in columns. The
+//! recording threads run at a lower priority than the simulation (see `logger`), and the file is
+//! written uncompressed by default (see `sink`): both for issue 6, recording costing at most a
+//! quarter of the run's wall time on two cores.
 //!
 //! What a recording holds (SI units throughout, timeline `sim_time`, a duration in seconds):
 //! - `description` (static text): scene, version, seed, the resolved parameters as TOML.
-//! - `box/balls`: Points3D, one row per frame; radii d/2, coloured by speed.
-//! - `box/spins`: Arrows3D from each ball centre, length (d/2)·|ω|/ω_ref (ω_ref in `description`).
-//! - `box/container`: the box (or, for the plate scene, the plate) at z_box(t) = A sin(ωt).
+//! - `box/balls`: Points3D, one row per frame (N instances), coloured by speed; radius d/2
+//!   (static).
+//! - `box/spins`: Arrows3D from each ball centre, length (d/2)·|ω|/ω_ref (ω_ref in `description`),
+//!   every [`SPIN_EVERY`] frames (arrows repeat the centres, so at every frame they would cost
+//!   more than the positions themselves).
+//! - `box/container`: the box (or, for the plate scene, the plate) centred at z_box(t) = A sin(ωt)
+//!   at every frame; size and look static.
 //! - `events/collisions`: one row per collision (never dropped), sent in columns of up to
 //!   [`EVENT_BATCH`] rows: Points3D at the contact point with `class_ids` = kind
 //!   ([`CollisionKind::index`]: 0 ball_ball, 1 ball_sidewall, 2 ball_endwall, 3 ball_bottom,
@@ -26,18 +34,19 @@
 //! - `summary` (static text): the run's JSON summary, written by [`Recorder::finish`].
 
 mod blueprint;
+mod histogram;
 mod logger;
 mod reader;
+mod sink;
 
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use crossbeam_channel::Sender;
+use crossbeam_channel::{Receiver, Sender};
 
-use crate::config::BandReference;
-use crate::engine::{CollisionKind, CollisionRecord};
+use crate::engine::{CollisionKind, CollisionRecord, ParticleState};
 use crate::run::{Observation, Observer, Summary};
 use crate::scene::Setup;
 
@@ -46,6 +55,16 @@ pub use reader::{export_events_csv, inspect, EventRow, InspectReport, Recording}
 
 /// Rows per `send_columns` call: one chunk per call, so batches must be large.
 pub const EVENT_BATCH: usize = 4096;
+/// Frames per message at most (and per `send_columns` call on each frame entity).
+pub const FRAME_BATCH: usize = 200;
+/// Upper bound of the engine states held by one frame message, bytes.
+pub const FRAME_BATCH_BYTES: usize = 2 << 20;
+/// Wall-clock time after which a partial batch of frames goes out anyway (for a live viewer).
+const LIVE_LAG: Duration = Duration::from_millis(200);
+/// Wall-clock time after which a partial batch of events goes out with the next frames.
+const EVENTS_LAG: Duration = Duration::from_secs(1);
+/// Frames between two rows of spin arrows (`box/spins`); every frame carries positions.
+pub const SPIN_EVERY: u64 = 10;
 /// Frames between two updates of the velocity histograms.
 pub const HISTOGRAM_EVERY: u64 = 50;
 /// Name of the timeline every temporal row is logged on.
@@ -78,7 +97,11 @@ pub struct RecordConfig {
     pub frame_rate: f64,
     /// Log every collision (true) or none.
     pub log_events: bool,
-    /// Bounded channel size, in messages.
+    /// LZ4-compress the file: about 25 % smaller, but compressing is the costliest step of
+    /// recording (the frames' f32 positions hardly compress), so off by default.
+    pub compress: bool,
+    /// Bounded channel size, in messages (a frame message holds up to [`FRAME_BATCH`] frames, at
+    /// most about [`FRAME_BATCH_BYTES`]; an event message up to [`EVENT_BATCH`] collisions).
     pub channel_capacity: usize,
 }
 
@@ -89,7 +112,8 @@ impl Default for RecordConfig {
             connect: None,
             frame_rate: 1000.0,
             log_events: true,
-            channel_capacity: 1024,
+            compress: false,
+            channel_capacity: 16,
         }
     }
 }
@@ -138,44 +162,47 @@ pub struct RecordStats {
     pub bytes: u64,
 }
 
-/// One collision as plain data, SI units.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Event {
-    pub t: f64,
-    pub kind: CollisionKind,
-    pub i: u32,
-    pub j: Option<u32>,
-    pub point: [f64; 3],
-    pub v_n: f64,
-    pub e: f64,
-    pub beta: f64,
-    pub tc: bool,
-    /// Post-collision velocity and spin of ball i.
-    pub v_i: [f64; 3],
-    pub w_i: [f64; 3],
+/// Frames as plain data: the engine's states copied as they are (reduced units), so that the
+/// simulation thread only copies memory; the logger thread converts units, colours and the band.
+#[derive(Debug, Default)]
+pub(crate) struct Frames {
+    /// One per frame, in order.
+    pub heads: Vec<FrameHead>,
+    /// Every ball's state, frame after frame (`states.len() / heads.len()` balls per frame).
+    pub states: Vec<ParticleState>,
 }
 
-/// One frame as plain data, SI units.
-#[derive(Debug, Clone)]
-pub(crate) struct Frame {
-    pub t: f64,
-    /// Height of the box bottom, m.
-    pub z_box: f64,
-    pub positions: Vec<[f32; 3]>,
-    pub velocities: Vec<[f32; 3]>,
-    pub spins: Vec<[f32; 3]>,
+/// What a frame holds besides the states.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FrameHead {
+    /// Absolute simulated time, s.
+    pub t_s: f64,
+    /// Time within the drive period, reduced units (the container's phase is omega tau).
+    pub tau: f64,
     /// Cumulative collision counts, indexed by [`CollisionKind::index`].
     pub counts: [u64; 5],
-    /// (v_x, v_z) of the balls in the measurement band, m/s.
-    pub band: Vec<(f64, f64)>,
 }
 
 /// What the simulation thread sends to the logger thread.
 pub(crate) enum Msg {
-    Frame(Box<Frame>),
-    Events(Vec<Event>),
+    Frames(Frames),
+    /// Collisions as the engine reported them (reduced units).
+    Events(Vec<CollisionRecord>),
     /// The run is over: write the summary, flush, close.
     Finish(Box<Summary>),
+}
+
+/// Emptied buffers the logger thread hands back, so that the simulation thread reuses them
+/// instead of allocating (and page-faulting) a new batch every time.
+pub(crate) struct Spares {
+    pub frames: Receiver<Frames>,
+    pub events: Receiver<Vec<CollisionRecord>>,
+}
+
+/// The logger thread's ends of the spare-buffer channels.
+pub(crate) struct SpareSenders {
+    pub frames: Sender<Frames>,
+    pub events: Sender<Vec<CollisionRecord>>,
 }
 
 /// What the logger thread reports when it ends.
@@ -191,45 +218,62 @@ pub struct Recorder {
     handle: Option<JoinHandle<LoggerOutcome>>,
     /// Set once by the logger thread on its first error (the run then stops).
     failure: Arc<OnceLock<String>>,
+    spares: Spares,
     out: Option<PathBuf>,
     log_events: bool,
-    pending: Vec<Event>,
+    /// Frames per message (see [`frame_batch`]).
+    frame_batch: usize,
+    frames: Frames,
+    pending: Vec<CollisionRecord>,
+    last_frames_sent: Instant,
     last_events_sent: Instant,
     messages: u64,
-    // Unit conversions and the band, copied out of the setup.
-    length: f64,
-    time: f64,
-    velocity: f64,
-    period: f64,
-    container: crate::engine::Container,
-    band: (f64, f64),
-    band_reference: BandReference,
+}
+
+/// Frames per message for `n` balls: [`FRAME_BATCH`], fewer when the states of that many frames
+/// would exceed [`FRAME_BATCH_BYTES`].
+fn frame_batch(n: usize) -> usize {
+    let per_frame = n.max(1) * std::mem::size_of::<ParticleState>();
+    (FRAME_BATCH_BYTES / per_frame).clamp(1, FRAME_BATCH)
 }
 
 impl Recorder {
     /// Open the outputs (file and/or viewer), log the description and the static layout, and
     /// start the logger thread.
     pub fn start(setup: &Setup, cfg: &RecordConfig) -> Result<Recorder, RecordError> {
-        let rec = logger::open_stream(setup, cfg)?;
         let failure = Arc::new(OnceLock::new());
-        let (tx, rx) = crossbeam_channel::bounded(cfg.channel_capacity.max(1));
-        let handle = logger::spawn(rec, setup, cfg, rx, failure.clone())?;
+        let sinks = logger::open_sinks(cfg, &failure)?;
+        let capacity = cfg.channel_capacity.max(1);
+        let (tx, rx) = crossbeam_channel::bounded(capacity);
+        // Spares: one more than can be in flight, so that the logger never waits to return one.
+        let (spare_frames_tx, spare_frames) = crossbeam_channel::bounded(capacity + 1);
+        let (spare_events_tx, spare_events) = crossbeam_channel::bounded(capacity + 1);
+        let spare_senders = SpareSenders {
+            frames: spare_frames_tx,
+            events: spare_events_tx,
+        };
+        let handle = logger::spawn(sinks, setup, cfg, rx, spare_senders, failure.clone())?;
+        let n = setup.initial.len();
+        let frame_batch = frame_batch(n);
         Ok(Recorder {
             tx: Some(tx),
             handle: Some(handle),
             failure,
+            spares: Spares {
+                frames: spare_frames,
+                events: spare_events,
+            },
             out: cfg.out.clone(),
             log_events: cfg.log_events,
+            frame_batch,
+            frames: Frames {
+                heads: Vec::with_capacity(frame_batch),
+                states: Vec::with_capacity(frame_batch * n),
+            },
             pending: Vec::with_capacity(EVENT_BATCH),
+            last_frames_sent: Instant::now(),
             last_events_sent: Instant::now(),
             messages: 0,
-            length: setup.units.length,
-            time: setup.units.time,
-            velocity: setup.units.velocity(),
-            period: setup.world.period,
-            container: setup.world.container,
-            band: (setup.params.band_lo, setup.params.band_hi),
-            band_reference: setup.params.band_reference,
         })
     }
 
@@ -251,15 +295,35 @@ impl Recorder {
 
     fn send_events(&mut self) {
         if !self.pending.is_empty() {
-            let batch = std::mem::replace(&mut self.pending, Vec::with_capacity(EVENT_BATCH));
+            let spare = match self.spares.events.try_recv() {
+                Ok(v) => v,
+                Err(_) => Vec::with_capacity(EVENT_BATCH),
+            };
+            let batch = std::mem::replace(&mut self.pending, spare);
             self.send(Msg::Events(batch));
             self.last_events_sent = Instant::now();
+        }
+    }
+
+    fn send_frames(&mut self) {
+        if !self.frames.heads.is_empty() {
+            let spare = match self.spares.frames.try_recv() {
+                Ok(f) => f,
+                Err(_) => Frames {
+                    heads: Vec::with_capacity(self.frame_batch),
+                    states: Vec::with_capacity(self.frames.states.capacity()),
+                },
+            };
+            let batch = std::mem::replace(&mut self.frames, spare);
+            self.send(Msg::Frames(batch));
+            self.last_frames_sent = Instant::now();
         }
     }
 
     /// Flush everything, write the final summary, close the recording and join the logger.
     pub fn finish(mut self, summary: &Summary) -> Result<RecordStats, RecordError> {
         self.send_events();
+        self.send_frames();
         self.send(Msg::Finish(Box::new(summary.clone())));
         let outcome = self.join()?;
         if let Some(e) = outcome.error {
@@ -302,17 +366,10 @@ impl Drop for Recorder {
             // Not finished (an early return, a panic unwinding): still close the file properly so
             // that what was recorded stays readable.
             self.send_events();
+            self.send_frames();
             let _ = self.join();
         }
     }
-}
-
-fn arr64(v: glam::DVec3, s: f64) -> [f64; 3] {
-    [v.x * s, v.y * s, v.z * s]
-}
-
-fn arr32(v: glam::DVec3, s: f64) -> [f32; 3] {
-    [(v.x * s) as f32, (v.y * s) as f32, (v.z * s) as f32]
 }
 
 impl Observer for Recorder {
@@ -320,19 +377,7 @@ impl Observer for Recorder {
         if !self.log_events {
             return;
         }
-        self.pending.push(Event {
-            t: r.time.absolute(self.period) * self.time,
-            kind: r.kind,
-            i: r.i,
-            j: r.j,
-            point: arr64(r.point, self.length),
-            v_n: r.vn * self.velocity,
-            e: r.e,
-            beta: r.beta,
-            tc: r.tc,
-            v_i: arr64(r.v_i, self.velocity),
-            w_i: arr64(r.w_i, 1.0 / self.time),
-        });
+        self.pending.push(*r);
         if self.pending.len() >= EVENT_BATCH {
             self.send_events();
         }
@@ -342,40 +387,23 @@ impl Observer for Recorder {
         if !obs.frame {
             return;
         }
-        // Events before this frame go out first when the live view would otherwise lag (a
-        // small batch costs a chunk, so only about once per wall-clock second).
-        if self.last_events_sent.elapsed().as_secs_f64() > 1.0 {
-            self.send_events();
-        }
-        let c = &self.container;
-        let z_plate = c.z_box(c.omega * obs.time.tau);
-        let z_ref = match self.band_reference {
-            BandReference::Mean => 0.0,
-            BandReference::Plate => z_plate,
-        };
-        let (lo, hi) = self.band;
-        let n = obs.states.len();
-        let mut frame = Frame {
-            t: obs.time_s,
-            z_box: z_plate * self.length,
-            positions: Vec::with_capacity(n),
-            velocities: Vec::with_capacity(n),
-            spins: Vec::with_capacity(n),
+        // Only copies here; everything else happens on the logger thread.
+        self.frames.heads.push(FrameHead {
+            t_s: obs.time_s,
+            tau: obs.time.tau,
             counts: CollisionKind::ALL.map(|k| obs.stats.count(k)),
-            band: Vec::new(),
-        };
-        for s in obs.states {
-            frame.positions.push(arr32(s.r, self.length));
-            frame.velocities.push(arr32(s.v, self.velocity));
-            frame.spins.push(arr32(s.w, 1.0 / self.time));
-            let h = s.r.z - z_ref;
-            if (lo..=hi).contains(&h) {
-                frame
-                    .band
-                    .push((s.v.x * self.velocity, s.v.z * self.velocity));
+        });
+        self.frames.states.extend_from_slice(obs.states);
+        // A live view should not lag far behind: a partial batch goes out after LIVE_LAG of wall
+        // clock, and events (a small batch costs a chunk) about once per wall-clock second.
+        let full = self.frames.heads.len() >= self.frame_batch;
+        if full || self.last_frames_sent.elapsed() > LIVE_LAG {
+            if self.last_events_sent.elapsed() > EVENTS_LAG {
+                // Events up to this frame go first, so that counts and events agree on screen.
+                self.send_events();
             }
+            self.send_frames();
         }
-        self.send(Msg::Frame(Box::new(frame)));
     }
 
     fn failed(&self) -> Option<String> {

@@ -253,6 +253,26 @@ impl Recording {
         Ok(rows.into_iter().map(|r| r.2).collect())
     }
 
+    /// Per entity (sorted): rows and bytes of its temporal chunks in memory (component arrays,
+    /// row ids and times), a measure of what each entity costs in the file before compression.
+    pub fn entity_sizes(&self) -> Vec<(String, u64, u64)> {
+        let mut sizes: BTreeMap<String, (u64, u64)> = BTreeMap::new();
+        for chunk in self.store.iter_physical_chunks() {
+            if chunk.is_static() {
+                continue;
+            }
+            let rows = chunk.num_rows() as u64;
+            let mut bytes = 16 * rows + 8 * rows * chunk.timelines().len() as u64;
+            for list in chunk.components().list_arrays() {
+                bytes += list.get_array_memory_size() as u64;
+            }
+            let e = sizes.entry(chunk.entity_path().to_string()).or_default();
+            e.0 += rows;
+            e.1 += bytes;
+        }
+        sizes.into_iter().map(|(k, (r, b))| (k, r, b)).collect()
+    }
+
     /// Times (s) of all frames, sorted.
     pub fn frame_times(&self) -> Vec<f64> {
         let entity = EntityPath::from(paths::BALLS);
