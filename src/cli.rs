@@ -38,6 +38,12 @@ pub enum Command {
     Reproduce(ReproduceArgs),
     /// Speed against error: each scene and accuracy knob, as a table.
     Bench(BenchArgs),
+    /// Write the viewer layouts (blueprints) of the scenes as .rbl files.
+    Blueprints {
+        /// Directory to write them to.
+        #[arg(long, default_value = "blueprints")]
+        out: PathBuf,
+    },
 }
 
 /// What to record and where (shared by `run` and `resume`).

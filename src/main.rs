@@ -51,6 +51,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
         Command::Merge(args) => merge_command(&args),
         Command::Reproduce(args) => reproduce_command(&args),
         Command::Bench(args) => bench_command(&args),
+        Command::Blueprints { out } => {
+            for f in sidewall::record::write_blueprint_files(&out)? {
+                println!("wrote {}", f.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -436,17 +436,6 @@ fn blueprint_files_are_written() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// Regenerates the committed `blueprints/*.rbl`: `cargo test --release --test record -- --ignored
-/// generate_blueprints`.
-#[test]
-#[ignore]
-fn generate_blueprints() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("blueprints");
-    for f in write_blueprint_files(&dir).unwrap() {
-        println!("wrote {}", f.display());
-    }
-}
-
 /// This thread's time on a CPU and time waiting for one (runnable), s, from the scheduler's
 /// statistics (Linux; zeros elsewhere).
 fn thread_sched_times() -> (f64, f64) {

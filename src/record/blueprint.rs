@@ -90,7 +90,8 @@ pub fn blueprint_for(kind: SceneKind) -> Blueprint {
 /// with an in-memory stream and writes the blueprint store's messages to a file sink.
 pub fn write_blueprint_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
     let mut written = Vec::new();
-    for info in SCENES {
+    // The map model is not an engine scene and is never recorded.
+    for info in SCENES.iter().filter(|s| s.kind != SceneKind::Map) {
         let path = dir.join(format!("{}.rbl", info.name));
         let (rec, storage) = RecordingStreamBuilder::new(super::logger::application_id(info.name))
             .send_properties(false)
