@@ -5,8 +5,6 @@
 //! alpha reached per minute of wall time. Timings are measurements on whatever machine runs it;
 //! nothing here asserts a speed.
 
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -63,12 +61,8 @@ fn md_row(
 ) -> Result<BenchRow, BenchError> {
     let setup = setup_with(scene_name, sets)?;
     let opts = RunOptions {
-        duration_s,
-        frame_rate: 0.0,
         samples: measure,
-        progress: false,
-        stop: Arc::new(AtomicBool::new(false)),
-        checkpoint_every: 0,
+        ..RunOptions::new(duration_s)
     };
     let total_cycles = (duration_s * setup.params.frequency).round() as u64;
     let mut m = if measure {

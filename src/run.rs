@@ -80,6 +80,19 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
+    /// A quiet run of `duration_s` simulated seconds: no frames, no samples, no progress bar, no
+    /// checkpoints, its own stop flag.
+    pub fn new(duration_s: f64) -> RunOptions {
+        RunOptions {
+            duration_s,
+            frame_rate: 0.0,
+            samples: false,
+            progress: false,
+            stop: Arc::new(AtomicBool::new(false)),
+            checkpoint_every: 0,
+        }
+    }
+
     /// Run length from `--cycles`/`--duration`, falling back to the scene's `duration`/`cycles`.
     pub fn duration_for(params: &Params, cycles: Option<u64>, duration: Option<f64>) -> f64 {
         match (duration, cycles) {

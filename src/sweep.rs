@@ -847,12 +847,9 @@ pub fn execute_run(
         let mopts = MeasureOptions::for_run(setup, run_plan.cycles, spec.blocks);
         let mut meas = Measurement::new(setup, &mopts).map_err(|e| fail(e.to_string()))?;
         let opts = RunOptions {
-            duration_s: run_plan.duration_s,
-            frame_rate: 0.0,
             samples: true,
-            progress: false,
             stop: stop.clone(),
-            checkpoint_every: 0,
+            ..RunOptions::new(run_plan.duration_s)
         };
         let summary = {
             let mut obs: [&mut dyn Observer; 1] = [&mut meas];

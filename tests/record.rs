@@ -33,12 +33,8 @@ fn setup(scene: &str) -> Setup {
 
 fn options(duration_s: f64, frame_rate: f64) -> RunOptions {
     RunOptions {
-        duration_s,
         frame_rate,
-        samples: false,
-        progress: false,
-        stop: Arc::new(AtomicBool::new(false)),
-        checkpoint_every: 0,
+        ..RunOptions::new(duration_s)
     }
 }
 

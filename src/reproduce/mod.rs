@@ -466,12 +466,8 @@ pub fn reproduce(
         run(
             &setup,
             &RunOptions {
-                duration_s: SINGLE_DURATION_S,
-                frame_rate: 0.0,
-                samples: false,
-                progress: false,
                 stop: opts.stop.clone(),
-                checkpoint_every: 0,
+                ..RunOptions::new(SINGLE_DURATION_S)
             },
             &mut obs,
         )?

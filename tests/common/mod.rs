@@ -1,9 +1,6 @@
 //! Helpers shared by the integration tests: scenes from overrides, runs with observers.
 #![allow(dead_code)]
 
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
-
 use sidewall::config::parse_set;
 use sidewall::engine::{Container, Walls, World};
 use sidewall::physics::model::{
@@ -28,12 +25,8 @@ pub fn setup(name: &str, sets: &[&str]) -> Setup {
 
 pub fn options(duration_s: f64, frame_rate: f64) -> RunOptions {
     RunOptions {
-        duration_s,
         frame_rate,
-        samples: false,
-        progress: false,
-        stop: Arc::new(AtomicBool::new(false)),
-        checkpoint_every: 0,
+        ..RunOptions::new(duration_s)
     }
 }
 
