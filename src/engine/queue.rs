@@ -41,9 +41,20 @@ pub struct Event {
     pub kind: EventKind,
 }
 
-impl Event {
+const NOWHERE: u32 = u32::MAX;
+
+/// What the heap orders: 24 bytes, so that sifting moves little memory; the events themselves
+/// stay in their particle's slot.
+#[derive(Debug, Clone, Copy)]
+struct Key {
+    time: f64,
+    seq: u64,
+    i: u32,
+}
+
+impl Key {
     #[inline]
-    fn before(&self, other: &Event) -> bool {
+    fn before(&self, other: &Key) -> bool {
         match self.time.total_cmp(&other.time) {
             Ordering::Less => true,
             Ordering::Greater => false,
@@ -52,14 +63,14 @@ impl Event {
     }
 }
 
-const NOWHERE: u32 = u32::MAX;
-
 #[derive(Debug, Clone, Default)]
 pub struct EventQueue {
-    /// Heap of events, each particle at most once.
-    heap: Vec<Event>,
-    /// Position of each particle's event in `heap`, or NOWHERE.
+    /// Heap of keys, each particle at most once.
+    heap: Vec<Key>,
+    /// Position of each particle's key in `heap`, or NOWHERE.
     pos: Vec<u32>,
+    /// Each particle's pending event.
+    slots: Vec<Option<Event>>,
     seq: u64,
 }
 
@@ -68,7 +79,15 @@ impl EventQueue {
         EventQueue {
             heap: Vec::with_capacity(n),
             pos: vec![NOWHERE; n],
+            slots: vec![None; n],
             seq: 0,
+        }
+    }
+
+    fn ensure(&mut self, iu: usize) {
+        if iu >= self.pos.len() {
+            self.pos.resize(iu + 1, NOWHERE);
+            self.slots.resize(iu + 1, None);
         }
     }
 
@@ -82,21 +101,23 @@ impl EventQueue {
             epoch,
             kind,
         };
+        let key = Key {
+            time,
+            seq: self.seq,
+            i,
+        };
         let iu = i as usize;
-        if iu >= self.pos.len() {
-            self.pos.resize(iu + 1, NOWHERE);
-        }
+        self.ensure(iu);
+        self.slots[iu] = Some(ev);
         match self.pos[iu] {
             NOWHERE => {
-                self.heap.push(ev);
-                let k = self.heap.len() - 1;
-                self.pos[iu] = k as u32;
-                self.sift_up(k);
+                self.heap.push(key);
+                self.sift_up(self.heap.len() - 1);
             }
             k => {
                 let k = k as usize;
-                let earlier = ev.before(&self.heap[k]);
-                self.heap[k] = ev;
+                let earlier = key.before(&self.heap[k]);
+                self.heap[k] = key;
                 if earlier {
                     self.sift_up(k);
                 } else {
@@ -117,67 +138,70 @@ impl EventQueue {
     }
 
     pub fn peek_time(&self) -> Option<f64> {
-        self.heap.first().map(|e| e.time)
+        self.heap.first().map(|k| k.time)
     }
 
     pub fn pop(&mut self) -> Option<Event> {
         if self.heap.is_empty() {
             None
         } else {
-            Some(self.take(0))
+            self.take(0)
         }
     }
 
-    fn take(&mut self, k: usize) -> Event {
-        let last = self.heap.len() - 1;
-        self.swap(k, last);
-        let ev = self
-            .heap
-            .pop()
-            .unwrap_or_else(|| unreachable!("heap holds k"));
-        self.pos[ev.i as usize] = NOWHERE;
+    fn take(&mut self, k: usize) -> Option<Event> {
+        let key = self.heap[k];
+        let last = self.heap.pop()?;
+        self.pos[key.i as usize] = NOWHERE;
         if k < self.heap.len() {
+            self.heap[k] = last;
+            self.pos[last.i as usize] = k as u32;
             self.sift_down(k);
-            self.sift_up(k);
+            self.sift_up(self.pos[last.i as usize] as usize);
         }
-        ev
+        self.slots[key.i as usize].take()
     }
 
-    fn swap(&mut self, a: usize, b: usize) {
-        self.heap.swap(a, b);
-        self.pos[self.heap[a].i as usize] = a as u32;
-        self.pos[self.heap[b].i as usize] = b as u32;
-    }
-
+    /// Move the key at `k` up to its place (hole technique: one write per level).
     fn sift_up(&mut self, mut k: usize) {
+        let key = self.heap[k];
         while k > 0 {
             let parent = (k - 1) / 2;
-            if self.heap[k].before(&self.heap[parent]) {
-                self.swap(k, parent);
+            if key.before(&self.heap[parent]) {
+                self.heap[k] = self.heap[parent];
+                self.pos[self.heap[k].i as usize] = k as u32;
                 k = parent;
             } else {
                 break;
             }
         }
+        self.heap[k] = key;
+        self.pos[key.i as usize] = k as u32;
     }
 
     fn sift_down(&mut self, mut k: usize) {
         let n = self.heap.len();
+        let key = self.heap[k];
         loop {
-            let (l, r) = (2 * k + 1, 2 * k + 2);
-            let mut m = k;
-            if l < n && self.heap[l].before(&self.heap[m]) {
-                m = l;
-            }
-            if r < n && self.heap[r].before(&self.heap[m]) {
-                m = r;
-            }
-            if m == k {
+            let l = 2 * k + 1;
+            if l >= n {
                 break;
             }
-            self.swap(k, m);
-            k = m;
+            let c = if l + 1 < n && self.heap[l + 1].before(&self.heap[l]) {
+                l + 1
+            } else {
+                l
+            };
+            if self.heap[c].before(&key) {
+                self.heap[k] = self.heap[c];
+                self.pos[self.heap[k].i as usize] = k as u32;
+                k = c;
+            } else {
+                break;
+            }
         }
+        self.heap[k] = key;
+        self.pos[key.i as usize] = k as u32;
     }
 
     pub fn len(&self) -> usize {
@@ -191,14 +215,20 @@ impl EventQueue {
     /// Subtract `dt` from every queued time (clock rebase). Rounding is monotone, so the order of
     /// events is kept (times that become equal keep their sequence order): no reordering needed.
     pub fn shift(&mut self, dt: f64) {
-        for e in &mut self.heap {
+        for k in &mut self.heap {
+            k.time -= dt;
+        }
+        for e in self.slots.iter_mut().flatten() {
             e.time -= dt;
         }
     }
 
     /// All queued events (for checkpoints).
     pub fn events(&self) -> Vec<Event> {
-        self.heap.clone()
+        self.heap
+            .iter()
+            .filter_map(|k| self.slots[k.i as usize])
+            .collect()
     }
 
     /// Rebuild from events and the last sequence number (for checkpoints).
@@ -207,12 +237,14 @@ impl EventQueue {
         q.seq = seq;
         for ev in events {
             let iu = ev.i as usize;
-            if iu >= q.pos.len() {
-                q.pos.resize(iu + 1, NOWHERE);
-            }
-            q.heap.push(ev);
+            q.ensure(iu);
+            q.slots[iu] = Some(ev);
+            q.heap.push(Key {
+                time: ev.time,
+                seq: ev.seq,
+                i: ev.i,
+            });
             let k = q.heap.len() - 1;
-            q.pos[iu] = k as u32;
             q.sift_up(k);
         }
         q
