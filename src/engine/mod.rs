@@ -835,7 +835,11 @@ impl Simulation {
         };
         // The wall pushes the ball back if the gap's acceleration n.(g - a_wall) is negative.
         // The box accelerates along z only, so only the bottom and the lid need a_wall.
-        let wall_a_n = if side_or_end { 0.0 } else { n.z * c.a_box(phase) };
+        let wall_a_n = if side_or_end {
+            0.0
+        } else {
+            n.z * c.a_box(phase)
+        };
         let pushing = n.dot(world.gravity) - wall_a_n < 0.0;
         let tc = world.tc.triggered(false, t, p.t_coll);
         let material = if w == WallId::Bottom {
