@@ -345,3 +345,22 @@ fn soak_hundred_million_collisions_with_resume() {
         assert_eq!(sim.state(i), sim2.state(i), "particle {i}");
     }
 }
+
+/// Overlapping initial positions are refused (through the grid, at any N).
+#[test]
+fn overlapping_initial_balls_are_refused() {
+    let start = [
+        state([5.0, 10.0, 10.0], [0.0; 3]),
+        state([5.999, 10.0, 10.0], [0.0; 3]),
+    ];
+    let err = Simulation::new(free_world(0.9, 0.5), &start).unwrap_err();
+    assert!(
+        err.to_string().contains("particles 0 and 1 overlap"),
+        "{err}"
+    );
+    let apart = [
+        state([5.0, 10.0, 10.0], [0.0; 3]),
+        state([6.0, 10.0, 10.0], [0.0; 3]),
+    ];
+    assert!(Simulation::new(free_world(0.9, 0.5), &apart).is_ok());
+}

@@ -65,7 +65,7 @@ pub struct ParticleState {
 }
 
 /// Counters and extremes of a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Stats {
     /// Collisions per kind, indexed by [`CollisionKind::index`].
     pub collisions: [u64; 5],
@@ -96,7 +96,7 @@ impl Stats {
 
 /// The energy ledger (physics.md §1.5, §5.8): E(t) = E(0) + wall work + collisional changes +
 /// energy of position corrections.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Ledger {
     pub initial: f64,
     /// The sums are compensated: over 10^8 collisions plain sums of terms that cancel on
@@ -233,25 +233,8 @@ impl Simulation {
             queue: EventQueue::with_particles(initial.len()),
             now: 0.0,
             cycle: 0,
-            stats: Stats {
-                collisions: [0; 5],
-                cell_crossings: 0,
-                tc_elastic: 0,
-                floor_recoils: 0,
-                grazing: 0,
-                repredictions: 0,
-                min_gap: 0.0,
-                max_correction: 0.0,
-                escapes: 0,
-            },
-            ledger: Ledger {
-                initial: 0.0,
-                wall_work: CompensatedSum::default(),
-                collisional: CompensatedSum::default(),
-                corrections: CompensatedSum::default(),
-                max_rel_error: 0.0,
-                last_rel_error: 0.0,
-            },
+            stats: Stats::default(),
+            ledger: Ledger::default(),
             processed: 0,
             check_at: CHECK_EVERY,
             check_time: SimTime::ZERO,
@@ -269,6 +252,9 @@ impl Simulation {
                 g.insert(i as u32, cell);
                 sim.particles[i].cell = cell;
             }
+        }
+        sim.check_pair_overlaps()?;
+        for i in 0..sim.particles.len() {
             sim.refresh_own(i);
             sim.refresh_cross(i);
         }
@@ -323,7 +309,6 @@ impl Simulation {
     }
 
     fn validate_initial(&self) -> Result<(), SimError> {
-        let r = self.world.radius;
         for (i, p) in self.particles.iter().enumerate() {
             if !(p.r.is_finite() && p.v.is_finite() && p.w.is_finite()) {
                 return Err(SimError::InitialState(format!(
@@ -339,19 +324,28 @@ impl Simulation {
                 }
             }
         }
-        // Pair overlaps: O(N^2) once, fine for the sizes the scenes build (their generators
-        // already avoid overlaps; this catches explicit positions).
-        if self.world.pairs && self.particles.len() <= 20_000 {
-            let n = self.particles.len();
-            let d2 = (2.0 * r) * (2.0 * r) * (1.0 - 1e-12);
-            for i in 0..n {
-                for j in i + 1..n {
-                    if (self.particles[i].r - self.particles[j].r).length_squared() < d2 {
-                        return Err(SimError::InitialState(format!(
-                            "particles {i} and {j} overlap"
-                        )));
-                    }
+        Ok(())
+    }
+
+    /// Pair overlaps in the initial state, through the grid (cells are at least one diameter
+    /// wide, so overlapping balls are neighbours): O(N) at any size.
+    fn check_pair_overlaps(&self) -> Result<(), SimError> {
+        let Some(grid) = &self.grid else {
+            return Ok(());
+        };
+        let d2 = (2.0 * self.world.radius).powi(2) * (1.0 - 1e-12);
+        for (i, p) in self.particles.iter().enumerate() {
+            let mut overlap = None;
+            grid.for_neighbours(p.cell, |j| {
+                let j = j as usize;
+                if j > i && overlap.is_none() && (p.r - self.particles[j].r).length_squared() < d2 {
+                    overlap = Some(j);
                 }
+            });
+            if let Some(j) = overlap {
+                return Err(SimError::InitialState(format!(
+                    "particles {i} and {j} overlap"
+                )));
             }
         }
         Ok(())
