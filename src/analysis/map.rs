@@ -600,6 +600,19 @@ fn group_fractions(h: &Histogram, gs: &[(usize, usize)]) -> Vec<f64> {
         .collect()
 }
 
+/// The exact bin probabilities on `h`'s axis and the bin groups of exact probability >=
+/// `min_prob` that both tests use; `None` with fewer than two groups.
+fn exact_groups(
+    h: &Histogram,
+    gamma: f64,
+    p: f64,
+    min_prob: f64,
+) -> Option<(BinProbabilities, Vec<(usize, usize)>)> {
+    let exact = exact_bin_probabilities(gamma, p, &h.axis.edges());
+    let gs = groups(&exact, min_prob);
+    (gs.len() >= 2).then_some((exact, gs))
+}
+
 /// Test independent block histograms of a map run (same axis, equal sizes) against the exact
 /// distribution: bins grouped to exact probability >= `min_prob`, Hotelling's T^2 of the group
 /// fractions. `None` if there are too few blocks for the number of groups.
@@ -609,12 +622,7 @@ pub fn test_against_exact(
     p: f64,
     min_prob: f64,
 ) -> Option<TestResult> {
-    let axis = blocks.first()?.axis;
-    let exact = exact_bin_probabilities(gamma, p, &axis.edges());
-    let gs = groups(&exact, min_prob);
-    if gs.len() < 2 {
-        return None;
-    }
+    let (exact, gs) = exact_groups(blocks.first()?, gamma, p, min_prob)?;
     let mut expected: Vec<f64> = gs
         .iter()
         .map(|&(a, b)| exact.bins[a..b].iter().sum::<f64>())
@@ -634,12 +642,7 @@ pub fn test_two_sample(
     p: f64,
     min_prob: f64,
 ) -> Option<TestResult> {
-    let axis = a.first()?.axis;
-    let exact = exact_bin_probabilities(gamma, p, &axis.edges());
-    let gs = groups(&exact, min_prob);
-    if gs.len() < 2 {
-        return None;
-    }
+    let (_, gs) = exact_groups(a.first()?, gamma, p, min_prob)?;
     let fa: Vec<Vec<f64>> = a.iter().map(|h| group_fractions(h, &gs)).collect();
     let fb: Vec<Vec<f64>> = b.iter().map(|h| group_fractions(h, &gs)).collect();
     hotelling_two_sample(&fa, &fb)
