@@ -80,6 +80,7 @@ pub struct Params {
     pub max_event_rate: f64,
     pub plate_root_tol: f64,
     pub position_correction: bool,
+    pub plate_prefilter: bool,
     pub cell_factor: f64,
     pub band_lo: f64,
     pub band_hi: f64,
@@ -281,6 +282,12 @@ pub const KEYS: &[KeyDoc] = &[
         doc: "put a ball exactly onto the wall after each wall collision",
     },
     KeyDoc {
+        key: "plate_prefilter",
+        unit: "",
+        doc: "search a plate root only once a cheap lower bound on its time says it could be \
+              the ball's next event (identical results; false: search after every change)",
+    },
+    KeyDoc {
         key: "cell_factor",
         unit: "d",
         doc: "minimum cell size of the neighbour grid",
@@ -402,6 +409,7 @@ impl Params {
             max_event_rate: 1e7,
             plate_root_tol: 1e-13,
             position_correction: true,
+            plate_prefilter: true,
             cell_factor: 1.0,
             band_lo: 11.0,
             band_hi: 12.0,

@@ -50,6 +50,11 @@ pub struct Particle {
     /// time the ball enters the plate's band of motion, before which no plate contact is
     /// possible; the exact plate root is searched only then (most trajectories change before).
     own: Option<(f64, WallId, bool)>,
+    /// A deferred plate search: no plate contact before this time, and the exact root, not yet
+    /// searched, is to be found by `predict` as soon as it could be the particle's next event.
+    /// `own` then holds the other walls only.
+    #[serde(default)]
+    plate_bound: Option<f64>,
     /// Cached next cell crossing (time, axis, direction).
     cross: Option<(f64, u8, i8)>,
     /// Events since the last run-away check.
@@ -209,6 +214,7 @@ impl Simulation {
                 cell: [0; 3],
                 touching: None,
                 own: None,
+                plate_bound: None,
                 cross: None,
                 recent: 0,
             })
@@ -461,13 +467,35 @@ impl Simulation {
 
     // ----- prediction -----
 
-    /// Recompute the cached next wall contact of particle `i` from its stored state.
+    /// Recompute the cached next wall contact of particle `i` from its stored state; with
+    /// `plate_prefilter`, a plate search that a cheap bound shows cannot be the next event yet
+    /// is deferred.
     fn refresh_own(&mut self, i: usize) {
+        let (own, bound) = self.wall_contacts(i, self.world.plate_prefilter);
+        let p = &mut self.particles[i];
+        p.own = own;
+        p.plate_bound = bound;
+    }
+
+    /// Search a deferred plate contact of particle `i` now.
+    fn resolve_plate(&mut self, i: usize) {
+        let (own, _) = self.wall_contacts(i, false);
+        let p = &mut self.particles[i];
+        p.own = own;
+        p.plate_bound = None;
+    }
+
+    /// The next wall contact of particle `i` from its stored state (absolute time, wall,
+    /// exact), and, if `defer` and the plate search was deferred, the bound before which it
+    /// cannot touch the plate. Deferring changes nothing else: the contacts found later from
+    /// the same stored state are bitwise the same.
+    fn wall_contacts(&self, i: usize, defer: bool) -> (Option<(f64, WallId, bool)>, Option<f64>) {
         let p = self.particles[i];
         let c = self.world.container;
         let g = self.world.gravity;
         let rad = self.world.radius;
         let mut best: Option<(f64, WallId, bool)> = None;
+        let mut deferred = None;
         let mut consider = |s: Option<f64>, w: WallId, exact: bool| {
             if let Some(s) = s {
                 if best.is_none_or(|(b, _, _)| s < b) {
@@ -508,8 +536,17 @@ impl Simulation {
                     );
                 } else {
                     let touching = p.touching == Some(WallId::Bottom);
-                    let s = osc.first_contact(Side::Plate, rad, p.r.z, p.v.z, phase, touching);
-                    consider(s, WallId::Bottom, true);
+                    let bound = if defer {
+                        osc.plate_contact_bound(rad, p.r.z, p.v.z, phase, touching)
+                    } else {
+                        0.0
+                    };
+                    if bound > 0.0 {
+                        deferred = Some(p.t + bound);
+                    } else {
+                        let s = osc.first_contact(Side::Plate, rad, p.r.z, p.v.z, phase, touching);
+                        consider(s, WallId::Bottom, true);
+                    }
                 }
                 if c.walls.lid {
                     let touching = p.touching == Some(WallId::Lid);
@@ -530,7 +567,7 @@ impl Simulation {
                 }
             }
         }
-        self.particles[i].own = best.map(|(s, w, exact)| (p.t + s, w, exact));
+        (best.map(|(s, w, exact)| (p.t + s, w, exact)), deferred)
     }
 
     /// Recompute the cached next cell crossing of particle `i`, from its state now.
@@ -556,23 +593,14 @@ impl Simulation {
     }
 
     /// Push particle `i`'s earliest event (pairs in the neighbourhood, wall, cell crossing).
+    /// Ties go to the wall, then the cell crossing, then the first pair found.
     fn predict(&mut self, i: usize) {
         let p = self.particles[i];
         let mut best_t = f64::INFINITY;
         let mut best = None;
-        if let Some((t, w, exact)) = p.own {
-            best_t = t;
-            best = Some(if exact {
-                EventKind::Wall(w)
-            } else {
-                EventKind::Recheck
-            });
-        }
         if let Some((t, axis, dir)) = p.cross {
-            if t < best_t {
-                best_t = t;
-                best = Some(EventKind::Cell { axis, dir });
-            }
+            best_t = t;
+            best = Some(EventKind::Cell { axis, dir });
         }
         if let Some(grid) = &self.grid {
             let now = self.now;
@@ -595,6 +623,23 @@ impl Simulation {
                     }
                 }
             });
+        }
+        let mut own = p.own;
+        if let Some(bound) = p.plate_bound {
+            if bound <= best_t.min(own.map_or(f64::INFINITY, |o| o.0)) {
+                self.resolve_plate(i);
+                own = self.particles[i].own;
+            }
+        }
+        if let Some((t, w, exact)) = own {
+            if t <= best_t {
+                best_t = t;
+                best = Some(if exact {
+                    EventKind::Wall(w)
+                } else {
+                    EventKind::Recheck
+                });
+            }
         }
         let q = &mut self.particles[i];
         q.epoch = q.epoch.wrapping_add(1);
@@ -622,6 +667,13 @@ impl Simulation {
 
     /// Shift the clock back by one period (physics.md §4.6).
     fn rebase(&mut self) {
+        // Deferred plate searches are done before the shift, from the same clock values as
+        // when they were deferred, so that deferring never changes a result.
+        for i in 0..self.particles.len() {
+            if self.particles[i].plate_bound.is_some() {
+                self.resolve_plate(i);
+            }
+        }
         let dt = self.world.period;
         self.now -= dt;
         for p in &mut self.particles {

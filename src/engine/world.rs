@@ -184,6 +184,9 @@ pub struct World {
     pub root_tol: f64,
     /// Put a particle exactly onto the wall after a wall collision (physics.md §4.2).
     pub position_correction: bool,
+    /// Defer each plate root search behind a cheap lower bound until it could be the
+    /// particle's next event (same results, fewer searches).
+    pub plate_prefilter: bool,
     /// Whether the slip at side and end walls includes the box velocity (physical), or treats
     /// those walls as at rest (the rotating model of the 1998 Bizon et al. code).
     pub moving_wall_slip: bool,

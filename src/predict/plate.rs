@@ -199,7 +199,6 @@ impl Oscillator {
         phase: f64,
         touching: bool,
     ) -> Option<f64> {
-        let gap = Gap::new(self, side, level, z, w, phase, touching);
         let (g, a) = (self.g, self.amp);
         let mut windows = [(0.0, 0.0); 2];
         let n_windows;
@@ -241,6 +240,8 @@ impl Oscillator {
                 n_windows = 1;
             }
         }
+        // The gap (one sin_cos) only once a contact is possible: most lid checks end above.
+        let gap = Gap::new(self, side, level, z, w, phase, touching);
         let mut splits = Vec::new();
         for &(lo, hi) in &windows[..n_windows] {
             if let Some(s) = self.scan(&gap, lo, hi, &mut splits) {
@@ -248,6 +249,42 @@ impl Oscillator {
             }
         }
         None
+    }
+
+    /// A conservative lower bound on the time of first contact of a particle above the plate
+    /// (centre height `z`, vertical velocity `w`, plate phase `phase`): no contact, approaching
+    /// or not, happens before it. Costs one `sin_cos`, against a dozen sines for the exact
+    /// root, so the engine searches the root only if it could be the particle's next event.
+    ///
+    /// The plate's height is at most `A sin p0 + A w cos p0 s + A w^2 s^2 / 2` (its acceleration
+    /// is at most `A w^2`) and never above `A`, so the gap is at least the larger of two downward
+    /// parabolas; their first zeros bound the contact from below. A safety margin of
+    /// `1e-9 s + 10 tol` covers the root polish tolerance and round-off. Returns 0 when the
+    /// particle is touching or overlapping.
+    pub fn plate_contact_bound(
+        &self,
+        level: f64,
+        z: f64,
+        w: f64,
+        phase: f64,
+        touching: bool,
+    ) -> f64 {
+        if touching {
+            return 0.0;
+        }
+        let a = self.amp;
+        let (sin0, cos0) = phase.sin_cos();
+        let h0 = z - level - a * sin0;
+        if h0 <= 0.0 {
+            return 0.0;
+        }
+        let accel = self.g + a * self.omega * self.omega;
+        let mut s = super::quadratic_gap_time(h0, w - a * self.omega * cos0, -accel).unwrap_or(0.0);
+        let above = z - level - a;
+        if above > 0.0 {
+            s = s.max(super::quadratic_gap_time(above, w, -self.g).unwrap_or(0.0));
+        }
+        (s * (1.0 - 1e-9) - 10.0 * self.tol).max(0.0)
     }
 
     /// Scan `[lo, hi]` for the first approaching root of `gap` (physics.md §3.5 steps 2-4).
@@ -367,5 +404,39 @@ mod tests {
                 .unwrap();
             assert!(s > 1e-3, "phase {ph}: re-detected at {s}");
         }
+    }
+
+    #[test]
+    fn plate_bound_never_passes_a_contact() {
+        use rand::{Rng, SeedableRng};
+        // Random states in and above the plate's band; the bound must not exceed the exact first
+        // root, nor the first time a fine scan finds the gap closed (any contact at all).
+        let o = osc();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let (mut found, mut useful) = (0, 0);
+        for _ in 0..20_000 {
+            let ph = rng.random_range(0.0..TAU);
+            let surf = 0.5 + o.amp * ph.sin();
+            let z = surf + rng.random_range(0.0..4.0f64).powi(3) / 16.0;
+            let w = rng.random_range(-4.0..4.0);
+            let bound = o.plate_contact_bound(0.5, z, w, ph, false);
+            assert!(bound >= 0.0);
+            let gap = Gap::new(&o, Side::Plate, 0.5, z, w, ph, false);
+            let step = 1e-3;
+            let mut s = 0.0;
+            while s < bound {
+                assert!(gap.h(s) > 0.0, "gap closed at {s} before the bound {bound}");
+                s += step;
+            }
+            if let Some(root) = o.first_contact(Side::Plate, 0.5, z, w, ph, false) {
+                found += 1;
+                assert!(bound <= root, "bound {bound} after the root {root}");
+                if bound > 0.5 * root {
+                    useful += 1;
+                }
+            }
+        }
+        // The bound must also be worth having: at least half the bound on most roots.
+        assert!(found > 10_000 && useful * 2 > found, "{useful} of {found}");
     }
 }

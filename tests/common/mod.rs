@@ -103,6 +103,7 @@ pub fn bare_world(
         max_event_rate: 1e9,
         root_tol: 1e-14,
         position_correction: true,
+        plate_prefilter: true,
         moving_wall_slip: true,
         pairs,
         cell_factor: 1.0,

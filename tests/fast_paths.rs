@@ -1,0 +1,65 @@
+//! Every fast path of the engine against its slow, obviously correct reference (issue 6): the
+//! same scene run both ways must give the same collisions, in the same order, with the same
+//! results. Where the fast path only changes when work is done (not the arithmetic), the
+//! results are required to be bitwise equal.
+
+mod common;
+
+use common::{options, run_ok, setup, Collisions};
+use sidewall::engine::CollisionKind;
+
+/// Every collision of scene `name` with the overrides, run for `seconds`.
+fn collisions(name: &str, sets: &[&str], seconds: f64) -> Vec<sidewall::engine::CollisionRecord> {
+    let s = setup(name, sets);
+    let mut log = Collisions::default();
+    run_ok(&s, &options(seconds, 0.0), &mut [&mut log]);
+    log.0
+}
+
+fn assert_same(
+    fast: &[sidewall::engine::CollisionRecord],
+    slow: &[sidewall::engine::CollisionRecord],
+) {
+    assert_eq!(fast.len(), slow.len(), "different numbers of collisions");
+    if let Some(k) = (0..fast.len()).find(|&k| fast[k] != slow[k]) {
+        panic!(
+            "collision {k} differs:\n fast {:?}\n slow {:?}",
+            fast[k], slow[k]
+        );
+    }
+}
+
+/// The plate pre-filter (a lower bound on the contact time, the exact root searched only when
+/// it could be the ball's next event) against searching the root after every change, on the
+/// paper's monolayer (across many clock rebases) and on single balls bouncing on the plate.
+#[test]
+fn plate_prefilter_changes_nothing() {
+    let cases: [(&str, &[&str], f64); 4] = [
+        ("monolayer", &[], 3.0),
+        ("monolayer", &["gamma=3", "n=300"], 1.0),
+        ("plate", &["gamma=5"], 20.0),
+        ("plate", &["gamma=20", "restitution=0.9"], 120.0),
+    ];
+    for (name, sets, seconds) in cases {
+        let with = |flag: &str| {
+            let mut v: Vec<&str> = sets.to_vec();
+            v.push(flag);
+            collisions(name, &v, seconds)
+        };
+        let fast = with("plate_prefilter=true");
+        let slow = with("plate_prefilter=false");
+        let bottom = slow
+            .iter()
+            .filter(|r| r.kind == CollisionKind::BallBottom)
+            .count();
+        assert!(
+            bottom > 100,
+            "{name} {sets:?}: only {bottom} plate collisions"
+        );
+        assert_same(&fast, &slow);
+        eprintln!(
+            "{name} {sets:?}: {} collisions identical ({bottom} on the plate)",
+            slow.len()
+        );
+    }
+}
