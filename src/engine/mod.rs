@@ -699,9 +699,15 @@ impl Simulation {
             if t > t_end {
                 break;
             }
-            let Some(ev) = self.queue.pop() else { break };
+            // The event stays queued: every branch below sets or removes particle i's next
+            // event (an error ends the run).
+            let Some(ev) = self.queue.first() else { break };
             let i = ev.i as usize;
             if self.particles[i].epoch != ev.epoch {
+                // Cannot happen (a particle's slot holds its latest prediction); predicting
+                // again keeps the queue consistent if it ever did.
+                debug_assert!(false, "stale event of particle {i}");
+                self.predict(i);
                 continue;
             }
             debug_assert!(

@@ -7,8 +7,6 @@
 //! The pop order is a function of the (time, sequence) keys alone, which are unique, so a queue
 //! rebuilt from its events (a checkpoint) pops exactly as the original would.
 
-use std::cmp::Ordering;
-
 use serde::{Deserialize, Serialize};
 
 use super::world::WallId;
@@ -55,11 +53,9 @@ struct Key {
 impl Key {
     #[inline]
     fn before(&self, other: &Key) -> bool {
-        match self.time.total_cmp(&other.time) {
-            Ordering::Less => true,
-            Ordering::Greater => false,
-            Ordering::Equal => self.seq < other.seq,
-        }
+        // Times are never NaN (predictions are finite or absent), so plain comparisons order
+        // them as `total_cmp` does, at a fraction of its cost.
+        self.time < other.time || (self.time == other.time && self.seq < other.seq)
     }
 }
 
@@ -139,6 +135,14 @@ impl EventQueue {
 
     pub fn peek_time(&self) -> Option<f64> {
         self.heap.first().map(|k| k.time)
+    }
+
+    /// The earliest event, left in the queue. The caller must then set (`push`) or `remove`
+    /// that particle's event: replacing the first key in place costs one sift instead of the
+    /// two of `pop` and `push`, and pops in exactly the same order (the order depends on the
+    /// keys alone).
+    pub fn first(&self) -> Option<Event> {
+        self.heap.first().and_then(|k| self.slots[k.i as usize])
     }
 
     pub fn pop(&mut self) -> Option<Event> {
@@ -300,6 +304,26 @@ mod tests {
                 2 => {
                     q.remove(i as u32);
                     reference[i] = None;
+                }
+                3 if step % 2 == 0 => {
+                    // The engine's way: take the first event and set that particle's next one.
+                    let want = reference
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(k, e)| e.map(|(t, s)| (t, s, k)))
+                        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    let got = q.first();
+                    assert_eq!(
+                        want.map(|(t, s, k)| (t, s, k)),
+                        got.map(|e| (e.time, e.seq, e.i as usize)),
+                        "step {step}"
+                    );
+                    if let Some((t0, _, k)) = want {
+                        let t = t0 + (rng.random_range(0..40) as f64) * 0.5;
+                        q.push(t, k as u32, 0, EventKind::Recheck);
+                        seq += 1;
+                        reference[k] = Some((t, seq));
+                    }
                 }
                 _ => {
                     let want = reference
