@@ -75,8 +75,26 @@ pub fn quadratic_gap_time(h0: f64, h1: f64, h2: f64) -> Option<f64> {
 /// Time for a coordinate `p(s) = p0 + v s + a s^2 / 2` to leave the interval `[lo, hi]`, and the
 /// side it leaves through (+1 for `hi`, -1 for `lo`). Used for cell crossings (physics.md §3.6):
 /// both boundaries are gaps of the form of [`quadratic_gap_time`].
+///
+/// A parabola turns at most once, so a coordinate moving up that reaches `hi` does so before it
+/// could come back to `lo` (and symmetrically): only the side it moves toward is solved, and
+/// the other only if that side is never reached. [`interval_exit_reference`] solves both.
 #[inline]
 pub fn interval_exit(p0: f64, v: f64, a: f64, lo: f64, hi: f64) -> Option<(f64, i8)> {
+    let up = || quadratic_gap_time(hi - p0, -v, -a).map(|u| (u, 1));
+    let down = || quadratic_gap_time(p0 - lo, v, a).map(|d| (d, -1));
+    if v > 0.0 || (v == 0.0 && a > 0.0) {
+        up().or_else(down)
+    } else if v < 0.0 || a < 0.0 {
+        down().or_else(up)
+    } else {
+        interval_exit_reference(p0, v, a, lo, hi)
+    }
+}
+
+/// [`interval_exit`] solving both sides and taking the earlier: the reference it is tested
+/// against.
+pub fn interval_exit_reference(p0: f64, v: f64, a: f64, lo: f64, hi: f64) -> Option<(f64, i8)> {
     let up = quadratic_gap_time(hi - p0, -v, -a);
     let down = quadratic_gap_time(p0 - lo, v, a);
     match (up, down) {
@@ -139,5 +157,30 @@ mod tests {
         let (s, side) = interval_exit(0.5, 1.0, -1.0, 0.0, 10.0).unwrap();
         assert_eq!(side, -1);
         assert!((s - (1.0 + 2f64.sqrt())).abs() < 1e-14);
+    }
+
+    /// The one-sided exit gives bitwise the reference's answer on random inputs, including
+    /// starts on a boundary, zero velocity and zero acceleration.
+    #[test]
+    fn interval_exit_matches_reference() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let pick = |rng: &mut rand_pcg::Pcg64, lo: f64, hi: f64| match rng.random_range(0..8) {
+            0 => 0.0,
+            1 => lo,
+            2 => hi,
+            _ => rng.random_range(lo..hi),
+        };
+        for _ in 0..200_000 {
+            let (lo, hi) = (0.0, rng.random_range(0.5..3.0));
+            let p0 = pick(&mut rng, lo, hi);
+            let v = pick(&mut rng, -2.0, 2.0);
+            let a = pick(&mut rng, -1.5, 1.5);
+            assert_eq!(
+                interval_exit(p0, v, a, lo, hi),
+                interval_exit_reference(p0, v, a, lo, hi),
+                "p0 {p0} v {v} a {a} hi {hi}"
+            );
+        }
     }
 }
