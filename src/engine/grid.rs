@@ -8,14 +8,23 @@ use serde::{Deserialize, Serialize};
 
 /// The grid; serialisable so that a checkpoint keeps the order of particles within cells (it
 /// decides the order of equal-time predictions, and a resumed run must be bitwise identical).
+///
+/// Cells are doubly linked lists: 4 bytes of head per cell, so that the neighbourhood of a
+/// particle, mostly empty cells in a dilute gas, is read from a few cache lines (a `Vec` per
+/// cell cost a 24-byte header load per cell visited).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Grid {
     pub n: [usize; 3],
     pub origin: DVec3,
     pub size: DVec3,
-    cells: Vec<Vec<u32>>,
-    slot: Vec<u32>,
+    /// First particle of each cell, or NONE.
+    head: Vec<u32>,
+    /// Next and previous particle in the same cell, or NONE.
+    next: Vec<u32>,
+    prev: Vec<u32>,
 }
+
+const NONE: u32 = u32::MAX;
 
 impl Grid {
     /// A grid over `[lo, hi]` with cells at least `min_size` wide on every axis, for `n_particles`.
@@ -32,8 +41,9 @@ impl Grid {
             n,
             origin: lo,
             size,
-            cells: vec![Vec::new(); n[0] * n[1] * n[2]],
-            slot: vec![0; n_particles],
+            head: vec![NONE; n[0] * n[1] * n[2]],
+            next: vec![NONE; n_particles],
+            prev: vec![NONE; n_particles],
         }
     }
 
@@ -67,20 +77,34 @@ impl Grid {
         (c[2] as usize * self.n[1] + c[1] as usize) * self.n[0] + c[0] as usize
     }
 
+    /// Put particle `i` first in cell `c`.
     pub fn insert(&mut self, i: u32, c: [i32; 3]) {
         let k = self.flat(c);
-        self.slot[i as usize] = self.cells[k].len() as u32;
-        self.cells[k].push(i);
+        let iu = i as usize;
+        let old = self.head[k];
+        self.next[iu] = old;
+        self.prev[iu] = NONE;
+        if old != NONE {
+            self.prev[old as usize] = i;
+        }
+        self.head[k] = i;
     }
 
     pub fn remove(&mut self, i: u32, c: [i32; 3]) {
         let k = self.flat(c);
-        let s = self.slot[i as usize] as usize;
-        debug_assert_eq!(self.cells[k][s], i, "grid membership out of sync");
-        self.cells[k].swap_remove(s);
-        if let Some(&moved) = self.cells[k].get(s) {
-            self.slot[moved as usize] = s as u32;
+        let iu = i as usize;
+        let (p, n) = (self.prev[iu], self.next[iu]);
+        if p == NONE {
+            debug_assert_eq!(self.head[k], i, "grid membership out of sync");
+            self.head[k] = n;
+        } else {
+            self.next[p as usize] = n;
         }
+        if n != NONE {
+            self.prev[n as usize] = p;
+        }
+        self.next[iu] = NONE;
+        self.prev[iu] = NONE;
     }
 
     /// Lower and upper boundary of cell `c` along `axis`.
@@ -101,8 +125,10 @@ impl Grid {
             for y in range(1) {
                 let row = (z as usize * self.n[1] + y as usize) * self.n[0];
                 for x in range(0) {
-                    for &j in &self.cells[row + x as usize] {
+                    let mut j = self.head[row + x as usize];
+                    while j != NONE {
                         f(j);
+                        j = self.next[j as usize];
                     }
                 }
             }
