@@ -1,10 +1,13 @@
 //! `sidewall bench`: speed against error. Runs each scene and the accuracy knobs the engine has
 //! (plate root tolerance, TC contact time, position correction), and reports, side by side,
 //! collisions per CPU second and simulated seconds per wall second with the error measures:
-//! energy-ledger error, most negative gap, and the standard error of sigma_x and of the local
-//! alpha reached per minute of wall time. Timings are measurements on whatever machine runs it;
-//! nothing here asserts a speed.
+//! energy-ledger error, most negative gap, plate-root residual, and the standard error of
+//! sigma_x and of the local alpha reached per minute of wall time. It also measures the cost of
+//! recording (wall time with and without, interleaved) and the cost per collision at larger N
+//! (after a warm-up, against N = 130 measured the same way). Timings are measurements on
+//! whatever machine runs it; nothing here asserts a speed.
 
+use std::path::PathBuf;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -12,7 +15,8 @@ use serde::Serialize;
 use crate::analysis::map::{run_map, MapParams};
 use crate::analysis::measure::{MeasureOptions, Measurement};
 use crate::config::{parse_set, ConfigError};
-use crate::run::{run, Observer, RunOptions};
+use crate::record::{RecordConfig, Recorder};
+use crate::run::{run, Observation, Observer, RunOptions, Summary};
 use crate::scene;
 
 /// One row of the table.
@@ -28,6 +32,11 @@ pub struct BenchRow {
     pub sim_s_per_wall_s: f64,
     pub ledger_rel_error: f64,
     pub min_gap_d: f64,
+    /// Largest |gap| at a plate collision (the plate root's residual), d.
+    pub plate_residual_d: f64,
+    /// Scaling rows: cost per collision relative to N = 130 measured the same way. Recording
+    /// rows: wall time relative to the same run without recording (median of interleaved runs).
+    pub cost_ratio: Option<f64>,
     /// Standard error of sigma_x (relative) scaled to one minute of wall time.
     pub sigma_x_rel_err_per_min: Option<f64>,
     /// Standard error of the local alpha scaled to one minute of wall time.
@@ -52,16 +61,39 @@ fn setup_with(name: &str, sets: &[String]) -> Result<scene::Setup, BenchError> {
     Ok(scene::build(info, &(info.defaults)().with_overrides(&t)?)?)
 }
 
+/// Notes the wall clock and the collision count at the first observation after the warm-up.
+struct Stopwatch {
+    warmup_s: f64,
+    start: Option<(Instant, u64)>,
+}
+
+impl Observer for Stopwatch {
+    fn observe(&mut self, obs: &Observation<'_>) {
+        if self.start.is_none() && obs.time_s >= self.warmup_s {
+            self.start = Some((Instant::now(), obs.stats.total_collisions()));
+        }
+    }
+}
+
+/// One run of `scene_name` for `duration_s`; with `warmup_s > 0` the rate counts only what
+/// follows the warm-up (the lattice the scenes start from is far from the steady state).
 fn md_row(
     case: &str,
     scene_name: &str,
     sets: &[String],
     duration_s: f64,
+    warmup_s: f64,
     measure: bool,
 ) -> Result<BenchRow, BenchError> {
     let setup = setup_with(scene_name, sets)?;
     let opts = RunOptions {
         samples: measure,
+        // One observation per cycle for the stopwatch.
+        frame_rate: if warmup_s > 0.0 {
+            setup.params.frequency
+        } else {
+            0.0
+        },
         ..RunOptions::new(duration_s)
     };
     let total_cycles = (duration_s * setup.params.frequency).round() as u64;
@@ -73,14 +105,25 @@ fn md_row(
     } else {
         None
     };
-    let mut observers: Vec<&mut dyn Observer> = Vec::new();
+    let mut watch = Stopwatch {
+        warmup_s,
+        start: None,
+    };
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut watch];
     if let Some(m) = m.as_mut() {
         observers.push(m);
     }
     let summary = run(&setup, &opts, &mut observers).map_err(|e| BenchError::Run(e.to_string()))?;
+    let end = Instant::now();
     if let Some(e) = &summary.error {
         return Err(BenchError::Run(format!("{case}: {e}")));
     }
+    let collisions_per_s = match watch.start {
+        Some((t0, c0)) if warmup_s > 0.0 => {
+            (summary.collisions - c0) as f64 / (end - t0).as_secs_f64()
+        }
+        _ => summary.events_per_second,
+    };
     let per_min = (summary.wall_time_s / 60.0).sqrt();
     let (sx, al) = match m.map(|m| m.into_result().summary()) {
         Some(Ok(s)) => (
@@ -94,12 +137,99 @@ fn md_row(
         settings: sets.join(" "),
         collisions: summary.collisions,
         wall_s: summary.wall_time_s,
-        collisions_per_s: summary.events_per_second,
+        collisions_per_s,
         sim_s_per_wall_s: summary.sim_time_s / summary.wall_time_s,
         ledger_rel_error: summary.energy_ledger_max_rel_error,
         min_gap_d: summary.min_gap_d,
+        plate_residual_d: summary.diagnostics.max_plate_residual_d,
+        cost_ratio: None,
         sigma_x_rel_err_per_min: sx,
         alpha_local_err_per_min: al,
+    })
+}
+
+/// One monolayer run of `duration_s`, recording every collision and `frame_rate` frames per
+/// simulated second to `out` (or nothing): the wall time including closing the file, and the
+/// summary.
+fn timed_recording(
+    duration_s: f64,
+    out: Option<&PathBuf>,
+    frame_rate: f64,
+) -> Result<(f64, Summary), BenchError> {
+    let setup = setup_with("monolayer", &[])?;
+    let err = |e: &dyn std::fmt::Display| BenchError::Run(format!("recording bench: {e}"));
+    let started = Instant::now();
+    let mut recorder = match out {
+        Some(p) => Some(
+            Recorder::start(
+                &setup,
+                &RecordConfig {
+                    out: Some(p.clone()),
+                    frame_rate,
+                    ..RecordConfig::default()
+                },
+            )
+            .map_err(|e| err(&e))?,
+        ),
+        None => None,
+    };
+    let opts = RunOptions {
+        frame_rate: if out.is_some() { frame_rate } else { 0.0 },
+        ..RunOptions::new(duration_s)
+    };
+    let mut observers: Vec<&mut dyn Observer> = Vec::new();
+    if let Some(r) = recorder.as_mut() {
+        observers.push(r);
+    }
+    let summary = run(&setup, &opts, &mut observers).map_err(|e| err(&e))?;
+    if let Some(r) = recorder {
+        r.finish(&summary).map_err(|e| err(&e))?;
+    }
+    Ok((started.elapsed().as_secs_f64(), summary))
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Recording cost: `pairs` interleaved runs with and without recording, medians.
+fn recording_row(duration_s: f64, pairs: usize) -> Result<BenchRow, BenchError> {
+    let path = std::env::temp_dir().join(format!("sidewall-bench-{}.rrd", std::process::id()));
+    let (mut off, mut on) = (Vec::new(), Vec::new());
+    let mut last = None;
+    for _ in 0..pairs {
+        off.push(timed_recording(duration_s, None, 0.0)?.0);
+        let (t, s) = timed_recording(duration_s, Some(&path), 1000.0)?;
+        on.push(t);
+        last = Some(s);
+    }
+    let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+    // The file is only a by-product of the measurement.
+    let _ = std::fs::remove_file(&path);
+    let s = last.ok_or_else(|| BenchError::Run("no recording runs".into()))?;
+    let (off, on) = (median(off), median(on));
+    Ok(BenchRow {
+        case: "monolayer, recording".into(),
+        settings: format!(
+            "1000 frames/s, every collision; {:.1} MB per sim s; median of {pairs} pairs, {off:.2} s off",
+            bytes as f64 / 1e6 / s.sim_time_s
+        ),
+        collisions: s.collisions,
+        wall_s: on,
+        collisions_per_s: s.collisions as f64 / on,
+        sim_s_per_wall_s: s.sim_time_s / on,
+        ledger_rel_error: s.energy_ledger_max_rel_error,
+        min_gap_d: s.min_gap_d,
+        plate_residual_d: s.diagnostics.max_plate_residual_d,
+        cost_ratio: Some(on / off),
+        sigma_x_rel_err_per_min: None,
+        alpha_local_err_per_min: None,
     })
 }
 
@@ -124,35 +254,61 @@ pub fn bench(
         ("monolayer", s(&["tc=1e-4"])),
         ("monolayer", s(&["position_correction=false"])),
         ("monolayer", s(&["cell_factor=1.5"])),
+        ("monolayer", s(&["plate_prefilter=false"])),
     ] {
-        push(md_row(case, "monolayer", &sets, mono, true)?, &mut rows);
-    }
-    push(
-        md_row("single", "single", &[], 20.0 * scale, false)?,
-        &mut rows,
-    );
-    push(
-        md_row("plate", "plate", &s(&["gamma=2.5"]), 20.0 * scale, false)?,
-        &mut rows,
-    );
-    push(
-        md_row("cooling", "cooling", &s(&["n=10000"]), 2.0 * scale, false)?,
-        &mut rows,
-    );
-    // Scaling: same density and drive, wider box.
-    for n in [1300usize, 10_000] {
-        let width = (48.0 * n as f64 / 130.0).round();
-        let sets = vec![format!("n={n}"), format!("box_width={width}")];
         push(
-            md_row(
-                &format!("monolayer N={n}"),
-                "monolayer",
-                &sets,
-                mono * 130.0 / n as f64 * 2.0,
-                false,
-            )?,
+            md_row(case, "monolayer", &sets, mono, 0.0, true)?,
             &mut rows,
         );
+    }
+    push(
+        md_row("single", "single", &[], 20.0 * scale, 0.0, false)?,
+        &mut rows,
+    );
+    push(
+        md_row(
+            "plate",
+            "plate",
+            &s(&["gamma=2.5"]),
+            20.0 * scale,
+            0.0,
+            false,
+        )?,
+        &mut rows,
+    );
+    push(
+        md_row(
+            "cooling",
+            "cooling",
+            &s(&["n=10000"]),
+            2.0 * scale,
+            0.0,
+            false,
+        )?,
+        &mut rows,
+    );
+    push(recording_row(10.0 * scale.sqrt(), 5)?, &mut rows);
+    // Scaling: same density and drive, wider box; about 2e6 collisions (1e6 for N = 6e4) after
+    // a warm-up of 25 cycles from the starting lattice, timed the same way at every N.
+    let warmup = 0.5 * scale;
+    let mut base = None;
+    for n in [130usize, 1300, 10_000, 60_000] {
+        let width = (48.0 * n as f64 / 130.0).round();
+        let sets = vec![format!("n={n}"), format!("box_width={width}")];
+        let target = if n == 60_000 { 1e6 } else { 2e6 };
+        // The monolayer makes ~195 collisions per ball per simulated second.
+        let measure_s = (target * scale / (195.0 * n as f64)).max(0.04);
+        let mut r = md_row(
+            &format!("monolayer N={n}"),
+            "monolayer",
+            &sets,
+            warmup + measure_s,
+            warmup,
+            false,
+        )?;
+        let b = *base.get_or_insert(r.collisions_per_s);
+        r.cost_ratio = Some(b / r.collisions_per_s);
+        push(r, &mut rows);
     }
     // The map model.
     let iterations = if quick { 100_000_000 } else { 1_000_000_000 };
@@ -175,6 +331,8 @@ pub fn bench(
             sim_s_per_wall_s: f64::NAN,
             ledger_rel_error: f64::NAN,
             min_gap_d: f64::NAN,
+            plate_residual_d: f64::NAN,
+            cost_ratio: None,
             sigma_x_rel_err_per_min: m.sigma_x_err.map(|e| e / m.sigma_x * per_min),
             alpha_local_err_per_min: m.alpha_local_err.map(|e| e * per_min),
         },
@@ -186,12 +344,13 @@ pub fn bench(
 /// The table as Markdown.
 pub fn to_markdown(rows: &[BenchRow]) -> String {
     let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2e}"));
+    let num = |v: f64, text: String| if v.is_finite() { text } else { "-".into() };
     let mut out = String::from(
-        "| case | settings | collisions | wall s | collisions/s | sim s / wall s | ledger error | min gap (d) | sigma_x rel. err. / min | alpha_local err. / min |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | settings | collisions | wall s | collisions/s | cost ratio | sim s / wall s | ledger error | min gap (d) | plate residual (d) | sigma_x rel. err. / min | alpha_local err. / min |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out.push_str(&format!(
-            "| {} | {} | {} | {:.2} | {:.3e} | {:.1} | {:.1e} | {:.1e} | {} | {} |\n",
+            "| {} | {} | {} | {:.2} | {:.3e} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.case,
             if r.settings.is_empty() {
                 "paper"
@@ -201,9 +360,11 @@ pub fn to_markdown(rows: &[BenchRow]) -> String {
             r.collisions,
             r.wall_s,
             r.collisions_per_s,
-            r.sim_s_per_wall_s,
-            r.ledger_rel_error,
-            r.min_gap_d,
+            r.cost_ratio.map_or("-".into(), |c| format!("{c:.2}")),
+            num(r.sim_s_per_wall_s, format!("{:.1}", r.sim_s_per_wall_s)),
+            num(r.ledger_rel_error, format!("{:.1e}", r.ledger_rel_error)),
+            num(r.min_gap_d, format!("{:.1e}", r.min_gap_d)),
+            num(r.plate_residual_d, format!("{:.1e}", r.plate_residual_d)),
             f(r.sigma_x_rel_err_per_min),
             f(r.alpha_local_err_per_min)
         ));

@@ -160,6 +160,10 @@ pub struct Diagnostics {
     pub grazing: u64,
     pub repredictions: u64,
     pub max_position_correction_d: f64,
+    /// Largest |gap| at a plate or lid collision (the plate root's residual), d. Absent from
+    /// summaries written before it existed.
+    #[serde(default)]
+    pub max_plate_residual_d: f64,
     pub energy_ledger_final_rel_error: f64,
 }
 
@@ -433,6 +437,7 @@ pub fn run_sim(
             grazing: stats.grazing,
             repredictions: stats.repredictions,
             max_position_correction_d: stats.max_correction,
+            max_plate_residual_d: stats.max_plate_residual,
             energy_ledger_final_rel_error: sim.ledger().last_rel_error,
         },
         final_state,

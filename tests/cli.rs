@@ -513,5 +513,20 @@ fn bench_prints_the_speed_against_error_table() {
     for r in rows.iter().filter(|r| r["case"] == "monolayer") {
         assert!(r["collisions"].as_u64().unwrap() > 0);
         assert!(r["ledger_rel_error"].as_f64().unwrap() < 1e-8);
+        let residual = r["plate_residual_d"].as_f64().unwrap();
+        assert!((0.0..1e-6).contains(&residual), "plate residual {residual}");
+    }
+    // The recording row and the scaling rows carry their cost ratios; the first scaling row
+    // is the reference.
+    let ratio = |case: &str| {
+        let row = rows.iter().find(|r| r["case"] == case);
+        row.unwrap_or_else(|| panic!("no row {case}"))["cost_ratio"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(ratio("monolayer, recording") > 0.0);
+    assert_eq!(ratio("monolayer N=130"), 1.0);
+    for n in [1300, 10000, 60000] {
+        assert!(ratio(&format!("monolayer N={n}")) > 0.0);
     }
 }

@@ -86,6 +86,9 @@ pub struct Stats {
     pub min_gap: f64,
     /// Largest position correction applied at a wall.
     pub max_correction: f64,
+    /// Largest |gap| at a plate or lid collision: the residual of the plate root search.
+    #[serde(default)]
+    pub max_plate_residual: f64,
     /// Particles found outside the container.
     pub escapes: u64,
 }
@@ -872,6 +875,9 @@ impl Simulation {
         let phase = self.phase(t);
         let gap = self.wall_gap(w, self.particles[i].r, t);
         self.stats.min_gap = self.stats.min_gap.min(gap);
+        if matches!(w, WallId::Bottom | WallId::Lid) {
+            self.stats.max_plate_residual = self.stats.max_plate_residual.max(gap.abs());
+        }
         let p = self.particles[i];
         let mut r = p.r;
         if world.position_correction {

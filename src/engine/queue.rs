@@ -314,7 +314,7 @@ mod tests {
                         .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
                     let got = q.first();
                     assert_eq!(
-                        want.map(|(t, s, k)| (t, s, k)),
+                        want,
                         got.map(|e| (e.time, e.seq, e.i as usize)),
                         "step {step}"
                     );
