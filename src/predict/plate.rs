@@ -96,33 +96,75 @@ impl Gap {
         }
     }
 
+    /// sin and cos of half the phase advance `omega s / 2`: every term of h, h' and h'' follows
+    /// from these by the angle-addition formulas (one `sin_cos` per evaluation point instead of
+    /// up to five sines).
+    #[inline]
+    fn half(&self, s: f64) -> (f64, f64, f64) {
+        let x = self.omega * s;
+        let (sh, ch) = (0.5 * x).sin_cos();
+        (x, sh, ch)
+    }
+
     /// h(s).
     #[inline]
     pub fn h(&self, s: f64) -> f64 {
-        let x = self.omega * s;
-        let half = (0.5 * x).sin();
-        let cos_m1 = -2.0 * half * half;
+        let (x, sh, ch) = self.half(s);
+        self.h_from(s, x, sh, ch)
+    }
+
+    #[inline]
+    fn h_from(&self, s: f64, x: f64, sh: f64, ch: f64) -> f64 {
+        let cos_m1 = -2.0 * sh * sh;
+        let sin_m_x = if x.abs() < 1e-2 {
+            sin_minus_x(x)
+        } else {
+            2.0 * sh * ch - x
+        };
         self.h0 + self.w0 * s
             - self.sig
-                * (0.5 * self.g * s * s
-                    + self.amp * (self.sin0 * cos_m1 + self.cos0 * sin_minus_x(x)))
+                * (0.5 * self.g * s * s + self.amp * (self.sin0 * cos_m1 + self.cos0 * sin_m_x))
     }
 
     /// h'(s), the normal relative velocity.
     #[inline]
     pub fn dh(&self, s: f64) -> f64 {
-        let x = self.omega * s;
-        self.w0
-            + self.sig
-                * (-self.g * s
-                    + 2.0 * self.amp * self.omega * (self.phase0 + 0.5 * x).sin() * (0.5 * x).sin())
+        let (_, sh, ch) = self.half(s);
+        self.dh_from(s, sh, ch)
+    }
+
+    /// `cos p0 - cos(p0 + x) = 2 sin(p0 + x/2) sin(x/2)`, without cancellation for small x.
+    #[inline]
+    fn dh_from(&self, s: f64, sh: f64, ch: f64) -> f64 {
+        let sin_mid = self.sin0 * ch + self.cos0 * sh;
+        self.w0 + self.sig * (-self.g * s + 2.0 * self.amp * self.omega * sin_mid * sh)
     }
 
     /// h''(s).
     #[inline]
     pub fn d2h(&self, s: f64) -> f64 {
-        self.sig
-            * (-self.g + self.amp * self.omega * self.omega * (self.phase0 + self.omega * s).sin())
+        let (_, sh, ch) = self.half(s);
+        self.d2h_from(sh, ch)
+    }
+
+    #[inline]
+    fn d2h_from(&self, sh: f64, ch: f64) -> f64 {
+        let sin_end = self.sin0 * (1.0 - 2.0 * sh * sh) + self.cos0 * 2.0 * sh * ch;
+        self.sig * (-self.g + self.amp * self.omega * self.omega * sin_end)
+    }
+
+    /// (h, h') at s, from one `sin_cos`.
+    #[inline]
+    fn h_dh(&self, s: f64) -> (f64, f64) {
+        let (x, sh, ch) = self.half(s);
+        (self.h_from(s, x, sh, ch), self.dh_from(s, sh, ch))
+    }
+
+    /// (h', h'') at s, from one `sin_cos`.
+    #[inline]
+    fn dh_d2h(&self, s: f64) -> (f64, f64) {
+        let (_, sh, ch) = self.half(s);
+        (self.dh_from(s, sh, ch), self.d2h_from(sh, ch))
     }
 }
 
@@ -302,8 +344,8 @@ impl Oscillator {
             splits[1..].sort_by(f64::total_cmp);
         }
         splits.push(hi);
-        let dh2 = |s: f64| (gap.dh(s), gap.d2h(s));
-        let dh1 = |s: f64| (gap.h(s), gap.dh(s));
+        let dh2 = |s: f64| gap.dh_d2h(s);
+        let dh1 = |s: f64| gap.h_dh(s);
         let mut dp = gap.dh(lo);
         for k in 0..splits.len() - 1 {
             let (p, q) = (splits[k], splits[k + 1]);
