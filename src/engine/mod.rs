@@ -30,19 +30,23 @@ pub use sink::{CollisionRecord, SimTime, Sink};
 pub use world::{CollisionKind, Container, WallId, Walls, World};
 
 /// A particle's stored state; position and velocity are those at its own time `t`.
+///
+/// Laid out for the pair search: what it reads of every neighbour (position, velocity, own
+/// time, collision count) and the prediction epoch fill the first 64 bytes, one cache line.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[repr(C, align(64))]
 pub struct Particle {
     pub r: DVec3,
     pub v: DVec3,
-    /// Angular velocity.
-    pub w: DVec3,
     /// The particle's own time (lazy update).
     pub t: f64,
-    /// Time of its last collision of any kind (TC model).
-    pub t_coll: f64,
     /// Collision count, for event invalidation.
     pub count: u32,
     epoch: u32,
+    /// Angular velocity.
+    pub w: DVec3,
+    /// Time of its last collision of any kind (TC model).
+    pub t_coll: f64,
     cell: [i32; 3],
     /// Set right after a wall collision that put it exactly onto that wall.
     touching: Option<WallId>,
@@ -146,7 +150,7 @@ pub enum SimError {
 /// "Long ago": the last-collision time of a ball that has not collided (finite, so that
 /// checkpoints in JSON keep it; `t - NEVER` exceeds any TC window).
 const NEVER: f64 = -1e300;
-/// Events between run-away checks.
+/// Events between run-away checks (at least; see [`check_every`]).
 const CHECK_EVERY: u64 = 1 << 14;
 /// A ball more than this above the plate's highest reach gets a band-entry bound instead of an
 /// exact plate root.
@@ -169,6 +173,13 @@ pub struct EngineState {
     processed: u64,
     check_at: u64,
     check_time: SimTime,
+}
+
+/// Events between run-away checks for `n` particles: a check visits every particle, so at
+/// least 16 events per particle pass between two (it cost 3 % of the run at N = 6e4 when it
+/// came every 16 384 events).
+fn check_every(n: usize) -> u64 {
+    CHECK_EVERY.max(16 * n as u64)
 }
 
 /// The oscillating plate and lid of a driven box.
@@ -245,7 +256,7 @@ impl Simulation {
             stats: Stats::default(),
             ledger: Ledger::default(),
             processed: 0,
-            check_at: CHECK_EVERY,
+            check_at: check_every(initial.len()),
             check_time: SimTime::ZERO,
         };
         sim.validate_initial()?;
@@ -751,7 +762,8 @@ impl Simulation {
     fn check_rate(&mut self) -> Result<(), SimError> {
         let period = self.world.period;
         let dt = self.time().absolute(period) - self.check_time.absolute(period);
-        let events = self.processed - (self.check_at - CHECK_EVERY);
+        let every = check_every(self.particles.len());
+        let events = self.processed - (self.check_at - every);
         let rate = events as f64 / (self.particles.len() as f64 * dt);
         if rate > self.world.max_event_rate {
             let mut busy: Vec<(usize, u32)> = self
@@ -778,7 +790,7 @@ impl Simulation {
             p.recent = 0;
         }
         self.check_time = self.time();
-        self.check_at = self.processed + CHECK_EVERY;
+        self.check_at = self.processed + every;
         Ok(())
     }
 
