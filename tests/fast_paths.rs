@@ -20,13 +20,15 @@ fn assert_same(
     fast: &[sidewall::engine::CollisionRecord],
     slow: &[sidewall::engine::CollisionRecord],
 ) {
-    assert_eq!(fast.len(), slow.len(), "different numbers of collisions");
-    if let Some(k) = (0..fast.len()).find(|&k| fast[k] != slow[k]) {
+    if let Some(k) = (0..fast.len().min(slow.len())).find(|&k| fast[k] != slow[k]) {
         panic!(
-            "collision {k} differs:\n fast {:?}\n slow {:?}",
-            fast[k], slow[k]
+            "collision {k} of {} differs:\n fast {:?}\n slow {:?}",
+            slow.len(),
+            fast[k],
+            slow[k]
         );
     }
+    assert_eq!(fast.len(), slow.len(), "different numbers of collisions");
 }
 
 /// The plate pre-filter (a lower bound on the contact time, the exact root searched only when
