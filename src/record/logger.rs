@@ -21,7 +21,7 @@ use rerun::{
 use super::histogram::{BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
 use super::sink::RrdFileSink;
 use super::{paths, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE};
-use super::{SpareSenders, Summary, HISTOGRAM_EVERY, SPIN_EVERY};
+use super::{SpareSenders, Summary, HISTOGRAM_INTERVAL_S, SPIN_EVERY};
 use crate::config::BandReference;
 use crate::engine::{CollisionKind, CollisionRecord, Container, WallId};
 use crate::scene::{SceneKind, Setup};
@@ -222,6 +222,8 @@ struct Logger {
     frames_logged: u64,
     /// Time of the last frame logged, s.
     last_frame_s: f64,
+    /// Simulated time at which the histograms are next logged, s.
+    next_histogram_s: f64,
 }
 
 /// Steps of the speed colour table (finer than 8-bit colour channels can show).
@@ -284,6 +286,7 @@ impl Logger {
             events_logged: 0,
             frames_logged: 0,
             last_frame_s: 0.0,
+            next_histogram_s: 0.0,
         }
     }
 
@@ -420,6 +423,18 @@ impl Logger {
                 })
                 .with_colors([Color::from_rgb(160, 160, 160)]),
         ))?;
+        // The bars' positions and widths never change: once, statically.
+        let centres: Vec<f64> = (0..HIST_BINS)
+            .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
+            .collect();
+        for path in [paths::HIST_VX, paths::HIST_VZ] {
+            rr(rec.log_static(
+                path,
+                &BarChart::update_fields()
+                    .with_abscissa(centres.clone())
+                    .with_widths(std::iter::repeat_n(HIST_WIDTH as f32, HIST_BINS)),
+            ))?;
+        }
         for k in CollisionKind::ALL {
             rr(rec.log_static(
                 format!("{}/{}", paths::COUNTS, k.name()),
@@ -628,8 +643,9 @@ impl Logger {
                 }
             }
             self.frames_logged += 1;
-            if self.frames_logged % HISTOGRAM_EVERY == 1 {
+            if head.t_s >= self.next_histogram_s {
                 self.histograms(head.t_s)?;
+                self.next_histogram_s = head.t_s + HISTOGRAM_INTERVAL_S;
             }
         }
         Ok(())
@@ -639,17 +655,8 @@ impl Logger {
     fn histograms(&self, t_s: f64) -> LogResult {
         let rec = self.rec()?;
         rec.set_duration_secs(TIMELINE, t_s);
-        let centres: Vec<f64> = (0..HIST_BINS)
-            .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
-            .collect();
         for (path, samples) in [(paths::HIST_VX, &self.vx), (paths::HIST_VZ, &self.vz)] {
-            let density = samples.density();
-            rr(rec.log(
-                path,
-                &BarChart::new(density)
-                    .with_abscissa(centres.clone())
-                    .with_widths(std::iter::repeat_n(HIST_WIDTH as f32, HIST_BINS)),
-            ))?;
+            rr(rec.log(path, &BarChart::new(samples.density())))?;
         }
         Ok(())
     }

@@ -27,7 +27,7 @@
 //!   exact), `i`, `j` (empty for walls), `v_n` (m/s), `e`, `beta`, `tc`.
 //! - `counts/<kind>`: cumulative collision counts per kind, at frames.
 //! - `histograms/vx`, `histograms/vz`: BarCharts of the density of v/σ in the measurement band,
-//!   accumulated over frames, every [`HISTOGRAM_EVERY`] frames.
+//!   accumulated over frames, every [`HISTOGRAM_INTERVAL_S`] of simulated time.
 //! - single-particle scenes: `ball/vx`, `ball/vy`, `ball/vz`, `ball/spin_x|y|z` at every
 //!   collision (post-collision values) and frame, and `ball/collisions/<wall>` markers on the
 //!   v_x curve at collision instants.
@@ -65,8 +65,11 @@ const LIVE_LAG: Duration = Duration::from_millis(200);
 const EVENTS_LAG: Duration = Duration::from_secs(1);
 /// Frames between two rows of spin arrows (`box/spins`); every frame carries positions.
 pub const SPIN_EVERY: u64 = 10;
-/// Frames between two updates of the velocity histograms.
-pub const HISTOGRAM_EVERY: u64 = 50;
+/// Simulated seconds between two updates of the velocity histograms (and one at the end). Every
+/// 50 frames (20 per simulated second at 1000 frames/s) each update, a row-based `log` of three
+/// 120-value arrays, cost more than all the frames' positions; five per simulated second are
+/// still hundreds per second of wall time at the monolayer's speed.
+pub const HISTOGRAM_INTERVAL_S: f64 = 0.2;
 /// Name of the timeline every temporal row is logged on.
 pub const TIMELINE: &str = "sim_time";
 
