@@ -32,17 +32,6 @@ fn vec3(rng: &mut Pcg64, scale: f64) -> DVec3 {
     )
 }
 
-/// The paper's drive in reduced units (d = g = 1): Gamma = 20 at f* = 0.63855.
-fn paper_plate() -> Oscillator {
-    let omega = TAU * 0.63855;
-    Oscillator {
-        amp: 20.0 / (omega * omega),
-        omega,
-        g: 1.0,
-        tol: 1e-13 / 0.63855,
-    }
-}
-
 fn pair_prediction(c: &mut Criterion) {
     let mut r = rng();
     // Neighbours within a cell or two, about half of them approaching.
@@ -72,7 +61,7 @@ fn pair_prediction(c: &mut Criterion) {
 }
 
 fn plate_root(c: &mut Criterion) {
-    let o = paper_plate();
+    let o = Oscillator::paper(1e-13);
     let mut r = rng();
     // Balls in and just above the plate's band, falling or rising: the states the engine
     // searches from.

@@ -17,13 +17,7 @@ use sidewall::predict::plate::{Oscillator, Side};
 const LEVEL: f64 = 0.5;
 
 fn paper_osc() -> Oscillator {
-    let omega = TAU * 0.63855;
-    Oscillator {
-        amp: 20.0 / (omega * omega),
-        omega,
-        g: 1.0,
-        tol: 1e-13 * TAU / omega,
-    }
+    Oscillator::paper(1e-13)
 }
 
 /// Independent gap evaluation (plate side), relative to the state at s = 0, without cancellation.

@@ -281,6 +281,15 @@ mod tests {
         assert_eq!(order, vec![(3, 0.25), (2, 0.75), (0, 1.75), (1, 2.75)]);
     }
 
+    /// The reference's next event: earliest time, then lowest sequence number.
+    fn earliest(reference: &[Option<(f64, u64)>]) -> Option<(f64, u64, usize)> {
+        reference
+            .iter()
+            .enumerate()
+            .filter_map(|(k, e)| e.map(|(t, s)| (t, s, k)))
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+    }
+
     /// The indexed heap pops exactly what a reference (sort by time, then sequence) gives, on
     /// random pushes, replacements and removals.
     #[test]
@@ -307,11 +316,7 @@ mod tests {
                 }
                 3 if step % 2 == 0 => {
                     // The engine's way: take the first event and set that particle's next one.
-                    let want = reference
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(k, e)| e.map(|(t, s)| (t, s, k)))
-                        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    let want = earliest(&reference);
                     let got = q.first();
                     assert_eq!(
                         want,
@@ -326,11 +331,7 @@ mod tests {
                     }
                 }
                 _ => {
-                    let want = reference
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(k, e)| e.map(|(t, s)| (t, s, k)))
-                        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    let want = earliest(&reference);
                     let got = q.pop();
                     match (want, got) {
                         (None, None) => {}

@@ -230,6 +230,19 @@ fn descend_to(z0: f64, w: f64, g: f64, level: f64) -> f64 {
 }
 
 impl Oscillator {
+    /// The paper's drive in reduced units (d = g = 1): Gamma = 20 at f = 50 Hz for d = 1.6 mm,
+    /// i.e. f* = f sqrt(d/g) = 0.63855, with a root tolerance of `tol_periods` drive periods.
+    /// For tests and benches.
+    pub fn paper(tol_periods: f64) -> Oscillator {
+        let omega = TAU * 0.63855;
+        Oscillator {
+            amp: 20.0 / (omega * omega),
+            omega,
+            g: 1.0,
+            tol: tol_periods * TAU / omega,
+        }
+    }
+
     /// First approaching contact of a particle (centre height `z`, vertical velocity `w`, plate
     /// phase `phase` at `s = 0`) with the surface at `level + A sin`, or `None`.
     pub fn first_contact(
@@ -392,14 +405,9 @@ mod tests {
     use super::*;
 
     fn osc() -> Oscillator {
-        // Paper: Gamma = 20, f* = 0.63855 -> omega = 4.01211, A = 1.24245 (g = d = 1).
-        let omega = TAU * 0.63855;
-        Oscillator {
-            amp: 20.0 / (omega * omega),
-            omega,
-            g: 1.0,
-            tol: 1e-13,
-        }
+        // Paper: Gamma = 20, f* = 0.63855 -> omega = 4.01211, A = 1.24245 (g = d = 1); a time
+        // tolerance of 1e-13 (reduced).
+        Oscillator::paper(1e-13 * 0.63855)
     }
 
     #[test]
