@@ -25,6 +25,26 @@ const COLORS: [RGBColor; 4] = [
     RGBColor(20, 140, 60),
 ];
 
+/// The figures' legend box: boxed, semi-transparent, at `position`.
+fn legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> PlotResult
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(font(13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 /// Something drawable on any backend.
 pub trait Figure {
     fn size(&self) -> (u32, u32);
@@ -181,13 +201,7 @@ impl Figure for Fig1 {
                         ))?
                         .label(rl.clone())
                         .legend(|(x, y)| PathElement::new(vec![(x - 8, y), (x + 8, y)], BLACK));
-                    chart
-                        .configure_series_labels()
-                        .position(SeriesLabelPosition::UpperRight)
-                        .label_font(font(13))
-                        .background_style(WHITE.mix(0.85))
-                        .border_style(BLACK)
-                        .draw()?;
+                    legend(&mut chart, SeriesLabelPosition::UpperRight)?;
                 }};
             }
             if log {
@@ -280,13 +294,7 @@ impl Tails {
                 ))?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(font(13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         Ok(())
     }
 }
@@ -411,13 +419,7 @@ impl Fig3 {
             )?
             .label("bottom collision (dotted line)")
             .legend(|c| TriangleMarker::new(c, 4, COLORS[0].filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(font(13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     }
 }
@@ -498,13 +500,7 @@ impl Figure for Fig4 {
                 COLORS[k % COLORS.len()].stroke_width(1),
             ))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(font(13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         self.tails.draw_on(&panels[1])?;
         Ok(())
     }
