@@ -585,6 +585,15 @@ fn csv_field(s: &str) -> String {
     }
 }
 
+/// A row's seeds, space separated (one field in every table).
+fn seeds_text(seeds: &[u64]) -> String {
+    seeds
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 fn opt(x: Option<f64>) -> String {
     x.map_or(String::new(), |v| v.to_string())
 }
@@ -612,13 +621,7 @@ impl SweepTable {
                 }));
             }
             let fit = r.fit.as_ref();
-            f.push(
-                r.seeds
-                    .iter()
-                    .map(|s| s.to_string())
-                    .collect::<Vec<_>>()
-                    .join(" "),
-            );
+            f.push(seeds_text(&r.seeds));
             f.push(r.cycles.to_string());
             f.push(r.samples.to_string());
             for x in [
@@ -694,13 +697,7 @@ impl SweepTable {
                 f.push(r.values.get(k).map_or(String::new(), |v| v.to_string()));
             }
             let fit = r.fit.as_ref();
-            f.push(
-                r.seeds
-                    .iter()
-                    .map(|s| s.to_string())
-                    .collect::<Vec<_>>()
-                    .join(" "),
-            );
+            f.push(seeds_text(&r.seeds));
             f.push(format!("{:.0}", r.cycles));
             f.push(r.samples.to_string());
             f.push(pm(r.sigma_x, r.sigma_x_err, 4));
