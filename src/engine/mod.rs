@@ -158,14 +158,11 @@ const PLATE_BAND_MARGIN: f64 = 0.01;
 /// How far outside the container a centre may be before it counts as an escape.
 const ESCAPE_TOL: f64 = 1e-6;
 
-/// Everything that evolves in a simulation, for checkpoints. Restoring it into a simulation of
-/// the same world continues bitwise identically.
+/// What evolves in a simulation besides its event queue.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EngineState {
+struct Evolving {
     particles: Vec<Particle>,
     grid: Option<Grid>,
-    events: Vec<queue::Event>,
-    seq: u64,
     now: f64,
     cycle: u64,
     stats: Stats,
@@ -173,6 +170,15 @@ pub struct EngineState {
     processed: u64,
     check_at: u64,
     check_time: SimTime,
+}
+
+/// Everything that evolves in a simulation, for checkpoints: the state and the queued events.
+/// Restoring it into a simulation of the same world continues bitwise identically.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EngineState {
+    state: Evolving,
+    events: Vec<queue::Event>,
+    seq: u64,
 }
 
 /// Events between run-away checks for `n` particles: a check visits every particle, so at
@@ -198,16 +204,8 @@ fn oscillator(world: &World) -> Option<Oscillator> {
 pub struct Simulation {
     world: World,
     osc: Option<Oscillator>,
-    particles: Vec<Particle>,
-    grid: Option<Grid>,
     queue: EventQueue,
-    now: f64,
-    cycle: u64,
-    stats: Stats,
-    ledger: Ledger,
-    processed: u64,
-    check_at: u64,
-    check_time: SimTime,
+    s: Evolving,
 }
 
 impl Simulation {
@@ -248,37 +246,39 @@ impl Simulation {
         let mut sim = Simulation {
             world,
             osc,
-            particles,
-            grid,
             queue: EventQueue::with_particles(initial.len()),
-            now: 0.0,
-            cycle: 0,
-            stats: Stats::default(),
-            ledger: Ledger::default(),
-            processed: 0,
-            check_at: check_every(initial.len()),
-            check_time: SimTime::ZERO,
+            s: Evolving {
+                particles,
+                grid,
+                now: 0.0,
+                cycle: 0,
+                stats: Stats::default(),
+                ledger: Ledger::default(),
+                processed: 0,
+                check_at: check_every(initial.len()),
+                check_time: SimTime::ZERO,
+            },
         };
         sim.validate_initial()?;
-        sim.ledger.initial = sim.energy().0;
-        for i in 0..sim.particles.len() {
-            if let Some(g) = &mut sim.grid {
-                let cell = g.cell_of(sim.particles[i].r).ok_or_else(|| {
+        sim.s.ledger.initial = sim.energy().0;
+        for i in 0..sim.s.particles.len() {
+            if let Some(g) = &mut sim.s.grid {
+                let cell = g.cell_of(sim.s.particles[i].r).ok_or_else(|| {
                     SimError::InitialState(format!(
                         "particle {i} at {} is outside the box",
-                        sim.particles[i].r
+                        sim.s.particles[i].r
                     ))
                 })?;
                 g.insert(i as u32, cell);
-                sim.particles[i].cell = cell;
+                sim.s.particles[i].cell = cell;
             }
         }
         sim.check_pair_overlaps()?;
-        for i in 0..sim.particles.len() {
+        for i in 0..sim.s.particles.len() {
             sim.refresh_own(i);
             sim.refresh_cross(i);
         }
-        for i in 0..sim.particles.len() {
+        for i in 0..sim.s.particles.len() {
             sim.predict(i);
         }
         Ok(sim)
@@ -287,27 +287,17 @@ impl Simulation {
     /// The evolving state, for a checkpoint.
     pub fn save_state(&self) -> EngineState {
         EngineState {
-            particles: self.particles.clone(),
-            grid: self.grid.clone(),
+            state: self.s.clone(),
             events: self.queue.events(),
             seq: self.queue.seq(),
-            now: self.now,
-            cycle: self.cycle,
-            stats: self.stats.clone(),
-            ledger: self.ledger.clone(),
-            processed: self.processed,
-            check_at: self.check_at,
-            check_time: self.check_time,
         }
     }
 
     /// A simulation of `world` continuing from a saved state.
-    pub fn restore(world: World, state: EngineState) -> Result<Simulation, SimError> {
+    pub fn restore(world: World, saved: EngineState) -> Result<Simulation, SimError> {
         let osc = oscillator(&world);
-        let n = state.particles.len();
-        if state.particles.is_empty()
-            || state.grid.is_some() != (world.pairs && state.particles.len() > 1)
-        {
+        let n = saved.state.particles.len();
+        if n == 0 || saved.state.grid.is_some() != (world.pairs && n > 1) {
             return Err(SimError::InitialState(
                 "the checkpoint does not match the scene".into(),
             ));
@@ -315,21 +305,13 @@ impl Simulation {
         Ok(Simulation {
             world,
             osc,
-            particles: state.particles,
-            grid: state.grid,
-            queue: EventQueue::from_parts(n, state.events, state.seq),
-            now: state.now,
-            cycle: state.cycle,
-            stats: state.stats,
-            ledger: state.ledger,
-            processed: state.processed,
-            check_at: state.check_at,
-            check_time: state.check_time,
+            queue: EventQueue::from_parts(n, saved.events, saved.seq),
+            s: saved.state,
         })
     }
 
     fn validate_initial(&self) -> Result<(), SimError> {
-        for (i, p) in self.particles.iter().enumerate() {
+        for (i, p) in self.s.particles.iter().enumerate() {
             if !(p.r.is_finite() && p.v.is_finite() && p.w.is_finite()) {
                 return Err(SimError::InitialState(format!(
                     "particle {i} has a non-finite position, velocity or spin"
@@ -350,15 +332,16 @@ impl Simulation {
     /// Pair overlaps in the initial state, through the grid (cells are at least one diameter
     /// wide, so overlapping balls are neighbours): O(N) at any size.
     fn check_pair_overlaps(&self) -> Result<(), SimError> {
-        let Some(grid) = &self.grid else {
+        let Some(grid) = &self.s.grid else {
             return Ok(());
         };
         let d2 = (2.0 * self.world.radius).powi(2) * (1.0 - 1e-12);
-        for (i, p) in self.particles.iter().enumerate() {
+        for (i, p) in self.s.particles.iter().enumerate() {
             let mut overlap = None;
             grid.for_neighbours(p.cell, |j| {
                 let j = j as usize;
-                if j > i && overlap.is_none() && (p.r - self.particles[j].r).length_squared() < d2 {
+                if j > i && overlap.is_none() && (p.r - self.s.particles[j].r).length_squared() < d2
+                {
                     overlap = Some(j);
                 }
             });
@@ -377,22 +360,22 @@ impl Simulation {
         &self.world
     }
     pub fn stats(&self) -> &Stats {
-        &self.stats
+        &self.s.stats
     }
     pub fn ledger(&self) -> &Ledger {
-        &self.ledger
+        &self.s.ledger
     }
     pub fn len(&self) -> usize {
-        self.particles.len()
+        self.s.particles.len()
     }
     pub fn is_empty(&self) -> bool {
-        self.particles.is_empty()
+        self.s.particles.is_empty()
     }
     /// The current time.
     pub fn time(&self) -> SimTime {
         SimTime {
-            cycle: self.cycle,
-            tau: self.now,
+            cycle: self.s.cycle,
+            tau: self.s.now,
         }
     }
     pub fn queue_len(&self) -> usize {
@@ -406,15 +389,15 @@ impl Simulation {
 
     /// State of particle `i` at the current time (a copy; the stored state stays lazy).
     pub fn state(&self, i: usize) -> ParticleState {
-        let p = &self.particles[i];
-        let (r, v) = self.flight(p, self.now);
+        let p = &self.s.particles[i];
+        let (r, v) = self.flight(p, self.s.now);
         ParticleState { r, v, w: p.w }
     }
 
     /// States of all particles at the current time.
     pub fn snapshot(&self, out: &mut Vec<ParticleState>) {
         out.clear();
-        out.extend((0..self.particles.len()).map(|i| self.state(i)));
+        out.extend((0..self.s.particles.len()).map(|i| self.state(i)));
     }
 
     #[inline]
@@ -427,10 +410,10 @@ impl Simulation {
     /// Move particle `i`'s stored state to time `t`.
     #[inline]
     fn stream(&mut self, i: usize, t: f64) {
-        let p = self.particles[i];
+        let p = self.s.particles[i];
         if p.t != t {
             let (r, v) = self.flight(&p, t);
-            let q = &mut self.particles[i];
+            let q = &mut self.s.particles[i];
             q.r = r;
             q.v = v;
             q.t = t;
@@ -444,7 +427,7 @@ impl Simulation {
         let rad = self.world.radius;
         let g = self.world.gravity;
         let (mut e, mut scale) = (0.0, 0.0);
-        for i in 0..self.particles.len() {
+        for i in 0..self.s.particles.len() {
             let s = self.state(i);
             let k = collision::kinetic_energy(s.v, s.w, rad);
             let pe = -g.dot(s.r);
@@ -486,7 +469,7 @@ impl Simulation {
     /// is deferred.
     fn refresh_own(&mut self, i: usize) {
         let (own, bound) = self.wall_contacts(i, self.world.plate_prefilter);
-        let p = &mut self.particles[i];
+        let p = &mut self.s.particles[i];
         p.own = own;
         p.plate_bound = bound;
     }
@@ -494,7 +477,7 @@ impl Simulation {
     /// Search a deferred plate contact of particle `i` now.
     fn resolve_plate(&mut self, i: usize) {
         let (own, _) = self.wall_contacts(i, false);
-        let p = &mut self.particles[i];
+        let p = &mut self.s.particles[i];
         p.own = own;
         p.plate_bound = None;
     }
@@ -504,7 +487,7 @@ impl Simulation {
     /// cannot touch the plate. Deferring changes nothing else: the contacts found later from
     /// the same stored state are bitwise the same.
     fn wall_contacts(&self, i: usize, defer: bool) -> (Option<(f64, WallId, bool)>, Option<f64>) {
-        let p = self.particles[i];
+        let p = self.s.particles[i];
         let c = self.world.container;
         let g = self.world.gravity;
         let rad = self.world.radius;
@@ -586,9 +569,9 @@ impl Simulation {
 
     /// Recompute the cached next cell crossing of particle `i`, from its state now.
     fn refresh_cross(&mut self, i: usize) {
-        let Some(grid) = &self.grid else { return };
-        let p = &self.particles[i];
-        let (r, v) = self.flight(p, self.now);
+        let Some(grid) = &self.s.grid else { return };
+        let p = &self.s.particles[i];
+        let (r, v) = self.flight(p, self.s.now);
         let g = self.world.gravity;
         let mut best: Option<(f64, u8, i8)> = None;
         for axis in 0..3 {
@@ -602,29 +585,29 @@ impl Simulation {
                 }
             }
         }
-        let now = self.now;
-        self.particles[i].cross = best.map(|(s, a, d)| (now + s, a, d));
+        let now = self.s.now;
+        self.s.particles[i].cross = best.map(|(s, a, d)| (now + s, a, d));
     }
 
     /// Push particle `i`'s earliest event (pairs in the neighbourhood, wall, cell crossing).
     /// Ties go to the wall, then the cell crossing, then the first pair found.
     fn predict(&mut self, i: usize) {
-        let p = self.particles[i];
+        let p = self.s.particles[i];
         let mut best_t = f64::INFINITY;
         let mut best = None;
         if let Some((t, axis, dir)) = p.cross {
             best_t = t;
             best = Some(EventKind::Cell { axis, dir });
         }
-        if let Some(grid) = &self.grid {
-            let now = self.now;
+        if let Some(grid) = &self.s.grid {
+            let now = self.s.now;
             let (ri, vi) = self.flight(&p, now);
             let sigma = 2.0 * self.world.radius;
             grid.for_neighbours(p.cell, |j| {
                 if j as usize == i {
                     return;
                 }
-                let q = &self.particles[j as usize];
+                let q = &self.s.particles[j as usize];
                 let (rj, vj) = self.flight(q, now);
                 if let Some(s) = pair_time(ri - rj, vi - vj, sigma) {
                     let t = now + s;
@@ -642,7 +625,7 @@ impl Simulation {
         if let Some(bound) = p.plate_bound {
             if bound <= best_t.min(own.map_or(f64::INFINITY, |o| o.0)) {
                 self.resolve_plate(i);
-                own = self.particles[i].own;
+                own = self.s.particles[i].own;
             }
         }
         if let Some((t, w, exact)) = own {
@@ -655,7 +638,7 @@ impl Simulation {
                 });
             }
         }
-        let q = &mut self.particles[i];
+        let q = &mut self.s.particles[i];
         q.epoch = q.epoch.wrapping_add(1);
         match best {
             Some(kind) => self.queue.push(best_t, i as u32, q.epoch, kind),
@@ -672,25 +655,25 @@ impl Simulation {
         target: SimTime,
         sink: &mut S,
     ) -> Result<(), SimError> {
-        while self.cycle < target.cycle {
+        while self.s.cycle < target.cycle {
             self.advance_within(self.world.period, sink)?;
             self.rebase();
         }
-        self.advance_within(target.tau.max(self.now), sink)
+        self.advance_within(target.tau.max(self.s.now), sink)
     }
 
     /// Shift the clock back by one period (physics.md §4.6).
     fn rebase(&mut self) {
         // Deferred plate searches are done before the shift, from the same clock values as
         // when they were deferred, so that deferring never changes a result.
-        for i in 0..self.particles.len() {
-            if self.particles[i].plate_bound.is_some() {
+        for i in 0..self.s.particles.len() {
+            if self.s.particles[i].plate_bound.is_some() {
                 self.resolve_plate(i);
             }
         }
         let dt = self.world.period;
-        self.now -= dt;
-        for p in &mut self.particles {
+        self.s.now -= dt;
+        for p in &mut self.s.particles {
             p.t -= dt;
             p.t_coll -= dt;
             if let Some(o) = &mut p.own {
@@ -701,7 +684,7 @@ impl Simulation {
             }
         }
         self.queue.shift(dt);
-        self.cycle += 1;
+        self.s.cycle += 1;
     }
 
     fn advance_within<S: Sink + ?Sized>(
@@ -717,7 +700,7 @@ impl Simulation {
             // event (an error ends the run).
             let Some(ev) = self.queue.first() else { break };
             let i = ev.i as usize;
-            if self.particles[i].epoch != ev.epoch {
+            if self.s.particles[i].epoch != ev.epoch {
                 // Cannot happen (a particle's slot holds its latest prediction); predicting
                 // again keeps the queue consistent if it ever did.
                 debug_assert!(false, "stale event of particle {i}");
@@ -725,16 +708,16 @@ impl Simulation {
                 continue;
             }
             debug_assert!(
-                ev.time >= self.now - 1e-9,
+                ev.time >= self.s.now - 1e-9,
                 "event in the past: {} < {}",
                 ev.time,
-                self.now
+                self.s.now
             );
-            self.now = ev.time.max(self.now);
+            self.s.now = ev.time.max(self.s.now);
             match ev.kind {
                 EventKind::Pair { j, count_j } => {
-                    if self.particles[j as usize].count != count_j {
-                        self.stats.repredictions += 1;
+                    if self.s.particles[j as usize].count != count_j {
+                        self.s.stats.repredictions += 1;
                         self.predict(i);
                         continue;
                     }
@@ -742,31 +725,32 @@ impl Simulation {
                 }
                 EventKind::Wall(w) => self.wall_collision(i, w, sink)?,
                 EventKind::Recheck => {
-                    self.stream(i, self.now);
+                    self.stream(i, self.s.now);
                     self.refresh_own(i);
                     self.predict(i);
                     continue;
                 }
                 EventKind::Cell { axis, dir } => self.cell_crossing(i, axis as usize, dir)?,
             }
-            self.processed += 1;
-            self.particles[i].recent += 1;
-            if self.processed >= self.check_at {
+            self.s.processed += 1;
+            self.s.particles[i].recent += 1;
+            if self.s.processed >= self.s.check_at {
                 self.check_rate()?;
             }
         }
-        self.now = t_end;
+        self.s.now = t_end;
         Ok(())
     }
 
     fn check_rate(&mut self) -> Result<(), SimError> {
         let period = self.world.period;
-        let dt = self.time().absolute(period) - self.check_time.absolute(period);
-        let every = check_every(self.particles.len());
-        let events = self.processed - (self.check_at - every);
-        let rate = events as f64 / (self.particles.len() as f64 * dt);
+        let dt = self.time().absolute(period) - self.s.check_time.absolute(period);
+        let every = check_every(self.s.particles.len());
+        let events = self.s.processed - (self.s.check_at - every);
+        let rate = events as f64 / (self.s.particles.len() as f64 * dt);
         if rate > self.world.max_event_rate {
             let mut busy: Vec<(usize, u32)> = self
+                .s
                 .particles
                 .iter()
                 .map(|p| p.recent)
@@ -786,11 +770,11 @@ impl Simulation {
                 busiest,
             });
         }
-        for p in &mut self.particles {
+        for p in &mut self.s.particles {
             p.recent = 0;
         }
-        self.check_time = self.time();
-        self.check_at = self.processed + every;
+        self.s.check_time = self.time();
+        self.s.check_at = self.s.processed + every;
         Ok(())
     }
 
@@ -800,14 +784,14 @@ impl Simulation {
         j: usize,
         sink: &mut S,
     ) -> Result<(), SimError> {
-        let t = self.now;
+        let t = self.s.now;
         self.stream(i, t);
         self.stream(j, t);
         let rad = self.world.radius;
-        let (pi, pj) = (self.particles[i], self.particles[j]);
+        let (pi, pj) = (self.s.particles[i], self.s.particles[j]);
         let dr = pi.r - pj.r;
         let dist = dr.length();
-        self.stats.min_gap = self.stats.min_gap.min(dist - 2.0 * rad);
+        self.s.stats.min_gap = self.s.stats.min_gap.min(dist - 2.0 * rad);
         let n = dr / dist;
         let tc = self.world.tc.triggered(true, t, pi.t_coll.max(pj.t_coll));
         let material = self.world.ball;
@@ -831,13 +815,13 @@ impl Simulation {
                         time: self.time().absolute(self.world.period),
                     });
                 }
-                self.ledger.collisional.add(o.d_energy);
-                self.stats.collisions[CollisionKind::BallBall.index()] += 1;
+                self.s.ledger.collisional.add(o.d_energy);
+                self.s.stats.collisions[CollisionKind::BallBall.index()] += 1;
                 if tc {
-                    self.stats.tc_elastic += 1;
+                    self.s.stats.tc_elastic += 1;
                 }
                 for (k, body) in [(i, a), (j, b)] {
-                    let p = &mut self.particles[k];
+                    let p = &mut self.s.particles[k];
                     p.v = body.v;
                     p.w = body.w;
                     p.t_coll = t;
@@ -865,7 +849,7 @@ impl Simulation {
                 self.predict(j);
             }
             None => {
-                self.stats.grazing += 1;
+                self.s.stats.grazing += 1;
                 self.predict(i);
             }
         }
@@ -878,24 +862,24 @@ impl Simulation {
         w: WallId,
         sink: &mut S,
     ) -> Result<(), SimError> {
-        let t = self.now;
+        let t = self.s.now;
         self.stream(i, t);
         let world = &self.world;
         let c = world.container;
         let rad = world.radius;
         let n = w.normal();
         let phase = self.phase(t);
-        let gap = self.wall_gap(w, self.particles[i].r, t);
-        self.stats.min_gap = self.stats.min_gap.min(gap);
+        let gap = self.wall_gap(w, self.s.particles[i].r, t);
+        self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
         if matches!(w, WallId::Bottom | WallId::Lid) {
-            self.stats.max_plate_residual = self.stats.max_plate_residual.max(gap.abs());
+            self.s.stats.max_plate_residual = self.s.stats.max_plate_residual.max(gap.abs());
         }
-        let p = self.particles[i];
+        let p = self.s.particles[i];
         let mut r = p.r;
         if world.position_correction {
             r -= gap * n;
-            self.stats.max_correction = self.stats.max_correction.max(gap.abs());
-            self.ledger.corrections.add(gap * world.gravity.dot(n));
+            self.s.stats.max_correction = self.s.stats.max_correction.max(gap.abs());
+            self.s.ledger.corrections.add(gap * world.gravity.dot(n));
         }
         let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
         let wall_v = if side_or_end && !world.moving_wall_slip {
@@ -950,7 +934,7 @@ impl Simulation {
         } else {
             collision::collide_wall(&mut a, n, wall_v, rad, e_of, tangential)
         };
-        let q = &mut self.particles[i];
+        let q = &mut self.s.particles[i];
         q.r = r;
         match out {
             Some(o) => {
@@ -960,15 +944,15 @@ impl Simulation {
                         time: self.time().absolute(self.world.period),
                     });
                 }
-                self.ledger.collisional.add(o.d_energy);
-                self.ledger.wall_work.add(wall_v.dot(a.v - p.v));
+                self.s.ledger.collisional.add(o.d_energy);
+                self.s.ledger.wall_work.add(wall_v.dot(a.v - p.v));
                 let kind = w.kind();
-                self.stats.collisions[kind.index()] += 1;
+                self.s.stats.collisions[kind.index()] += 1;
                 if tc {
-                    self.stats.tc_elastic += 1;
+                    self.s.stats.tc_elastic += 1;
                 }
                 if floored {
-                    self.stats.floor_recoils += 1;
+                    self.s.stats.floor_recoils += 1;
                 }
                 q.v = a.v;
                 q.w = a.w;
@@ -995,7 +979,7 @@ impl Simulation {
                 });
             }
             None => {
-                self.stats.grazing += 1;
+                self.s.stats.grazing += 1;
                 q.touching = None;
             }
         }
@@ -1006,14 +990,14 @@ impl Simulation {
     }
 
     fn cell_crossing(&mut self, i: usize, axis: usize, dir: i8) -> Result<(), SimError> {
-        let Some(grid) = &mut self.grid else {
+        let Some(grid) = &mut self.s.grid else {
             return Ok(());
         };
-        let old = self.particles[i].cell;
+        let old = self.s.particles[i].cell;
         let mut new = old;
         new[axis] += dir as i32;
         if !grid.contains(new) {
-            self.stats.escapes += 1;
+            self.s.stats.escapes += 1;
             let r = self.state(i).r;
             return Err(SimError::Escape {
                 particle: i as u32,
@@ -1023,8 +1007,8 @@ impl Simulation {
         }
         grid.remove(i as u32, old);
         grid.insert(i as u32, new);
-        self.particles[i].cell = new;
-        self.stats.cell_crossings += 1;
+        self.s.particles[i].cell = new;
+        self.s.stats.cell_crossings += 1;
         self.refresh_cross(i);
         self.predict(i);
         Ok(())
@@ -1036,7 +1020,7 @@ impl Simulation {
     /// error and the stats; returns an error if a particle is outside the container.
     pub fn audit(&mut self) -> Result<(), SimError> {
         let (e, scale) = self.energy();
-        let l = &mut self.ledger;
+        let l = &mut self.s.ledger;
         let predicted =
             l.initial + l.wall_work.value() + l.collisional.value() + l.corrections.value();
         let err = (e - predicted).abs() / scale.max(f64::MIN_POSITIVE);
@@ -1044,24 +1028,24 @@ impl Simulation {
         l.max_rel_error = l.max_rel_error.max(err);
         let rad = self.world.radius;
         let mut first_escape = None;
-        for i in 0..self.particles.len() {
+        for i in 0..self.s.particles.len() {
             let s = self.state(i);
-            if let Some((_, gap)) = self.worst_wall_gap(s.r, self.now) {
-                self.stats.min_gap = self.stats.min_gap.min(gap);
+            if let Some((_, gap)) = self.worst_wall_gap(s.r, self.s.now) {
+                self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
                 if gap < -ESCAPE_TOL {
-                    self.stats.escapes += 1;
+                    self.s.stats.escapes += 1;
                     first_escape.get_or_insert((i, s.r));
                 }
             }
-            if let Some(grid) = &self.grid {
+            if let Some(grid) = &self.s.grid {
                 let mut worst = 0.0f64;
-                grid.for_neighbours(self.particles[i].cell, |j| {
+                grid.for_neighbours(self.s.particles[i].cell, |j| {
                     if (j as usize) > i {
                         let rj = self.state(j as usize).r;
                         worst = worst.min((s.r - rj).length() - 2.0 * rad);
                     }
                 });
-                self.stats.min_gap = self.stats.min_gap.min(worst);
+                self.s.stats.min_gap = self.s.stats.min_gap.min(worst);
             }
         }
         match first_escape {
