@@ -17,8 +17,9 @@ use crate::engine::{EngineState, Simulation};
 use crate::run::{Observer, Schedule};
 use crate::scene::{self, Setup};
 
-/// The format tag of checkpoint files.
-pub const FORMAT: &str = "sidewall-checkpoint/1";
+/// The format tag of checkpoint files. 2: the engine's state nested in `[engine.state]`, the
+/// plate pre-filter's deferred bounds.
+pub const FORMAT: &str = "sidewall-checkpoint/2";
 
 /// A checkpoint file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -50,6 +51,15 @@ pub enum CheckpointError {
     },
     #[error("{path} is not a sidewall checkpoint: {message}")]
     Format { path: PathBuf, message: String },
+    #[error(
+        "checkpoint {path} has format `{found}` (written by sidewall {version}); this sidewall \
+         reads `{FORMAT}`: resume it with the build that wrote it"
+    )]
+    OtherFormat {
+        path: PathBuf,
+        found: String,
+        version: String,
+    },
     #[error("checkpoint {path}: {message}")]
     Scene { path: PathBuf, message: String },
 }
@@ -102,17 +112,26 @@ impl Checkpoint {
             path: path.to_path_buf(),
             source,
         })?;
-        let cp: Checkpoint = toml::from_str(&text).map_err(|e| CheckpointError::Format {
+        let format_err = |message: String| CheckpointError::Format {
             path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        if cp.format != FORMAT {
-            return Err(CheckpointError::Format {
-                path: path.to_path_buf(),
-                message: format!("format `{}`, expected `{FORMAT}`", cp.format),
-            });
+            message,
+        };
+        // The format tag first, so that a checkpoint of another format is named as such rather
+        // than as whatever field it lacks.
+        let table: toml::Table = toml::from_str(&text).map_err(|e| format_err(e.to_string()))?;
+        match table.get("format").and_then(|v| v.as_str()) {
+            Some(FORMAT) => {}
+            Some(other) => {
+                let version = table.get("sidewall_version").and_then(|v| v.as_str());
+                return Err(CheckpointError::OtherFormat {
+                    path: path.to_path_buf(),
+                    found: other.to_string(),
+                    version: version.unwrap_or("?").to_string(),
+                });
+            }
+            None => return Err(format_err("no `format` field".into())),
         }
-        Ok(cp)
+        Checkpoint::deserialize(table).map_err(|e| format_err(e.to_string()))
     }
 
     /// The scene and the simulation to continue, with the observers' states restored.

@@ -95,3 +95,27 @@ fn single_and_plate_resume_bitwise() {
     resume_matches("single", &[], 20);
     resume_matches("plate", &[], 20);
 }
+
+/// A checkpoint of another format is refused with a message naming both formats, not with
+/// whichever field the reader happens to miss first.
+#[test]
+fn other_formats_are_named() {
+    let s = setup("single", &[]);
+    let sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let sched = Schedule::starting_at(sim.time(), s.world.period, f64::INFINITY, 1);
+    let text =
+        toml::to_string(&Checkpoint::capture(&s, &sim, &sched, &[], 1.0, 0.0, false)).unwrap();
+    let dir = std::env::temp_dir().join(format!("sidewall-ckpt-format-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("old.toml");
+    let old = text.replace(sidewall::checkpoint::FORMAT, "sidewall-checkpoint/1");
+    std::fs::write(&path, old).unwrap();
+    let err = Checkpoint::read(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("sidewall-checkpoint/1") && err.contains(sidewall::checkpoint::FORMAT),
+        "{err}"
+    );
+    std::fs::write(&path, &text).unwrap();
+    assert!(Checkpoint::read(&path).is_ok());
+    let _ = std::fs::remove_dir_all(&dir);
+}
