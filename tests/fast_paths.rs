@@ -65,3 +65,54 @@ fn plate_prefilter_changes_nothing() {
         );
     }
 }
+
+/// The cell grid against checking every pair: with `cell_factor` larger than the box there is
+/// one cell and no crossing, so every ball is every ball's neighbour. The runs predict at
+/// different moments (the grid also at crossings), so pair times agree to round-off, not bit
+/// for bit, and chaos amplifies the difference: the first 400 collisions must be the same
+/// collisions (a pair may be found from either side), at the same times, places and outcomes
+/// to 1e-9.
+#[test]
+fn grid_matches_all_pairs() {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
+    for (name, sets) in [("monolayer", vec!["n=130"]), ("cooling", vec!["n=300"])] {
+        let with = |extra: &str| {
+            let mut v = sets.clone();
+            v.push(extra);
+            collisions(name, &v, 0.5)
+        };
+        let grid = with("cell_factor=1");
+        let all = with("cell_factor=1000");
+        assert!(
+            grid.len() >= 400 && all.len() >= 400,
+            "{name}: too few collisions"
+        );
+        for (k, (a, b)) in grid.iter().zip(&all).take(400).enumerate() {
+            let pair = |r: &sidewall::engine::CollisionRecord| {
+                let j = r.j.unwrap_or(r.i);
+                (r.i.min(j), r.i.max(j))
+            };
+            let mut same = a.kind == b.kind
+                && pair(a) == pair(b)
+                && a.wall == b.wall
+                && a.time.cycle == b.time.cycle
+                && close(a.time.tau, b.time.tau)
+                && close(a.vn, b.vn)
+                && (0..3).all(|c| close(a.point[c], b.point[c]));
+            // The post-collision velocity is that of ball i: comparable when both found the
+            // pair from the same side.
+            if a.i == b.i {
+                same &= (0..3).all(|c| close(a.v_i[c], b.v_i[c]) && close(a.w_i[c], b.w_i[c]));
+            }
+            assert!(
+                same,
+                "{name}: collision {k} differs:\n grid {a:?}\n all  {b:?}"
+            );
+        }
+        eprintln!(
+            "{name}: first 400 collisions agree ({} and {} in all)",
+            grid.len(),
+            all.len()
+        );
+    }
+}
