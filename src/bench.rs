@@ -34,6 +34,9 @@ pub struct BenchRow {
     pub min_gap_d: f64,
     /// Largest |gap| at a plate collision (the plate root's residual), d.
     pub plate_residual_d: f64,
+    /// Knob rows of the monolayer: whether the setting is on the speed-against-error frontier
+    /// (see `mark_frontier`: no other knob row is as fast and as accurate and better in one).
+    pub frontier: Option<bool>,
     /// Scaling rows: cost per collision relative to N = 130 measured the same way. Recording
     /// rows: wall time relative to the same run without recording (median of interleaved runs).
     pub cost_ratio: Option<f64>,
@@ -142,6 +145,7 @@ fn md_row(
         ledger_rel_error: summary.energy_ledger_max_rel_error,
         min_gap_d: summary.min_gap_d,
         plate_residual_d: summary.diagnostics.max_plate_residual_d,
+        frontier: None,
         cost_ratio: None,
         sigma_x_rel_err_per_min: sx,
         alpha_local_err_per_min: al,
@@ -227,10 +231,42 @@ fn recording_row(duration_s: f64, pairs: usize) -> Result<BenchRow, BenchError> 
         ledger_rel_error: s.energy_ledger_max_rel_error,
         min_gap_d: s.min_gap_d,
         plate_residual_d: s.diagnostics.max_plate_residual_d,
+        frontier: None,
         cost_ratio: Some(on / off),
         sigma_x_rel_err_per_min: None,
         alpha_local_err_per_min: None,
     })
+}
+
+/// Errors below this (d for gaps, relative for the ledger) are round-off, all alike.
+const ERROR_FLOOR: f64 = 1e-12;
+/// Speeds within this fraction of each other are alike (run-to-run noise on a shared machine).
+const SPEED_NOISE: f64 = 0.05;
+
+/// Mark which of `rows` (the monolayer's knob rows) are on the speed-against-error frontier.
+/// Speed is simulated time per wall second (a knob that changes the number of collisions, such
+/// as a longer TC window, is not faster for doing more of them); the errors are the geometric
+/// one (the larger of |min gap| and the plate residual) and the ledger's, both floored at
+/// round-off. A row is off the frontier if another is as fast (within the noise) and no less
+/// accurate, and either clearly faster or more accurate.
+fn mark_frontier(rows: &mut [BenchRow]) {
+    let geometric = |r: &BenchRow| r.min_gap_d.abs().max(r.plate_residual_d).max(ERROR_FLOOR);
+    let ledger = |r: &BenchRow| r.ledger_rel_error.max(ERROR_FLOOR);
+    let flags: Vec<bool> = rows
+        .iter()
+        .map(|r| {
+            !rows.iter().any(|o| {
+                let as_fast = o.sim_s_per_wall_s >= (1.0 - SPEED_NOISE) * r.sim_s_per_wall_s;
+                let faster = o.sim_s_per_wall_s > (1.0 + SPEED_NOISE) * r.sim_s_per_wall_s;
+                let no_less_accurate = geometric(o) <= geometric(r) && ledger(o) <= ledger(r);
+                let more_accurate = geometric(o) < geometric(r) || ledger(o) < ledger(r);
+                as_fast && no_less_accurate && (faster || more_accurate)
+            })
+        })
+        .collect();
+    for (r, f) in rows.iter_mut().zip(flags) {
+        r.frontier = Some(f);
+    }
 }
 
 /// Run the benchmark table. `quick` shortens every run (for smoke tests).
@@ -261,6 +297,7 @@ pub fn bench(
             &mut rows,
         );
     }
+    mark_frontier(&mut rows);
     push(
         md_row("single", "single", &[], 20.0 * scale, 0.0, false)?,
         &mut rows,
@@ -332,6 +369,7 @@ pub fn bench(
             ledger_rel_error: f64::NAN,
             min_gap_d: f64::NAN,
             plate_residual_d: f64::NAN,
+            frontier: None,
             cost_ratio: None,
             sigma_x_rel_err_per_min: m.sigma_x_err.map(|e| e / m.sigma_x * per_min),
             alpha_local_err_per_min: m.alpha_local_err.map(|e| e * per_min),
@@ -346,11 +384,11 @@ pub fn to_markdown(rows: &[BenchRow]) -> String {
     let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2e}"));
     let num = |v: f64, text: String| if v.is_finite() { text } else { "-".into() };
     let mut out = String::from(
-        "| case | settings | collisions | wall s | collisions/s | cost ratio | sim s / wall s | ledger error | min gap (d) | plate residual (d) | sigma_x rel. err. / min | alpha_local err. / min |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | settings | collisions | wall s | collisions/s | cost ratio | sim s / wall s | ledger error | min gap (d) | plate residual (d) | frontier | sigma_x rel. err. / min | alpha_local err. / min |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out.push_str(&format!(
-            "| {} | {} | {} | {:.2} | {:.3e} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {:.2} | {:.3e} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.case,
             if r.settings.is_empty() {
                 "paper"
@@ -365,6 +403,11 @@ pub fn to_markdown(rows: &[BenchRow]) -> String {
             num(r.ledger_rel_error, format!("{:.1e}", r.ledger_rel_error)),
             num(r.min_gap_d, format!("{:.1e}", r.min_gap_d)),
             num(r.plate_residual_d, format!("{:.1e}", r.plate_residual_d)),
+            match r.frontier {
+                Some(true) => "yes",
+                Some(false) => "no",
+                None => "-",
+            },
             f(r.sigma_x_rel_err_per_min),
             f(r.alpha_local_err_per_min)
         ));

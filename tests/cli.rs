@@ -516,6 +516,11 @@ fn bench_prints_the_speed_against_error_table() {
         let residual = r["plate_residual_d"].as_f64().unwrap();
         assert!((0.0..1e-6).contains(&residual), "plate residual {residual}");
     }
+    // The knob rows say whether they are on the speed-against-error frontier; some row always
+    // is (the fastest of the most accurate).
+    let knobs: Vec<_> = rows.iter().filter(|r| r["case"] == "monolayer").collect();
+    assert!(knobs.iter().all(|r| r["frontier"].is_boolean()));
+    assert!(knobs.iter().any(|r| r["frontier"] == true));
     // The recording row and the scaling rows carry their cost ratios; the first scaling row
     // is the reference.
     let ratio = |case: &str| {
