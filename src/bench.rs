@@ -291,6 +291,10 @@ pub fn bench(
         ("monolayer", s(&["position_correction=false"])),
         ("monolayer", s(&["cell_factor=1.5"])),
         ("monolayer", s(&["plate_prefilter=false"])),
+        (
+            "monolayer",
+            s(&["plate_band_entry=false", "plate_prefilter=false"]),
+        ),
     ] {
         push(
             md_row(case, "monolayer", &sets, mono, 0.0, true)?,

@@ -81,6 +81,7 @@ pub struct Params {
     pub plate_root_tol: f64,
     pub position_correction: bool,
     pub plate_prefilter: bool,
+    pub plate_band_entry: bool,
     pub cell_factor: f64,
     pub band_lo: f64,
     pub band_hi: f64,
@@ -282,6 +283,12 @@ pub const KEYS: &[KeyDoc] = &[
         doc: "put a ball exactly onto the wall after each wall collision",
     },
     KeyDoc {
+        key: "plate_band_entry",
+        unit: "",
+        doc: "a ball far above the plate gets the time it enters the plate's band of motion, \
+              and its plate root is searched only then (false: searched after every change)",
+    },
+    KeyDoc {
         key: "plate_prefilter",
         unit: "",
         doc: "search a plate root only once a cheap lower bound on its time says it could be \
@@ -410,6 +417,7 @@ impl Params {
             plate_root_tol: 1e-13,
             position_correction: true,
             plate_prefilter: true,
+            plate_band_entry: true,
             cell_factor: 1.0,
             band_lo: 11.0,
             band_hi: 12.0,

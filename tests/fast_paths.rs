@@ -66,15 +66,46 @@ fn plate_prefilter_changes_nothing() {
     }
 }
 
+/// The first `k` collisions of two runs that may differ by round-off: the same collisions (a
+/// pair may be found from either side), at the same times, places and outcomes to 1e-9.
+fn assert_close_prefix(
+    name: &str,
+    a_run: &[sidewall::engine::CollisionRecord],
+    b_run: &[sidewall::engine::CollisionRecord],
+    k: usize,
+) {
+    assert!(
+        a_run.len() >= k && b_run.len() >= k,
+        "{name}: too few collisions"
+    );
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
+    let pair = |r: &sidewall::engine::CollisionRecord| {
+        let j = r.j.unwrap_or(r.i);
+        (r.i.min(j), r.i.max(j))
+    };
+    for (n, (a, b)) in a_run.iter().zip(b_run).take(k).enumerate() {
+        let mut same = a.kind == b.kind
+            && pair(a) == pair(b)
+            && a.wall == b.wall
+            && a.time.cycle == b.time.cycle
+            && close(a.time.tau, b.time.tau)
+            && close(a.vn, b.vn)
+            && (0..3).all(|c| close(a.point[c], b.point[c]));
+        // The post-collision velocity is that of ball i: comparable when both found the pair
+        // from the same side.
+        if a.i == b.i {
+            same &= (0..3).all(|c| close(a.v_i[c], b.v_i[c]) && close(a.w_i[c], b.w_i[c]));
+        }
+        assert!(same, "{name}: collision {n} differs:\n {a:?}\n {b:?}");
+    }
+}
+
 /// The cell grid against checking every pair: with `cell_factor` larger than the box there is
 /// one cell and no crossing, so every ball is every ball's neighbour. The runs predict at
 /// different moments (the grid also at crossings), so pair times agree to round-off, not bit
-/// for bit, and chaos amplifies the difference: the first 400 collisions must be the same
-/// collisions (a pair may be found from either side), at the same times, places and outcomes
-/// to 1e-9.
+/// for bit, and chaos amplifies the difference: the first 1000 collisions must agree.
 #[test]
 fn grid_matches_all_pairs() {
-    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
     for (name, sets) in [("monolayer", vec!["n=130"]), ("cooling", vec!["n=300"])] {
         let with = |extra: &str| {
             let mut v = sets.clone();
@@ -83,36 +114,30 @@ fn grid_matches_all_pairs() {
         };
         let grid = with("cell_factor=1");
         let all = with("cell_factor=1000");
-        assert!(
-            grid.len() >= 400 && all.len() >= 400,
-            "{name}: too few collisions"
-        );
-        for (k, (a, b)) in grid.iter().zip(&all).take(400).enumerate() {
-            let pair = |r: &sidewall::engine::CollisionRecord| {
-                let j = r.j.unwrap_or(r.i);
-                (r.i.min(j), r.i.max(j))
-            };
-            let mut same = a.kind == b.kind
-                && pair(a) == pair(b)
-                && a.wall == b.wall
-                && a.time.cycle == b.time.cycle
-                && close(a.time.tau, b.time.tau)
-                && close(a.vn, b.vn)
-                && (0..3).all(|c| close(a.point[c], b.point[c]));
-            // The post-collision velocity is that of ball i: comparable when both found the
-            // pair from the same side.
-            if a.i == b.i {
-                same &= (0..3).all(|c| close(a.v_i[c], b.v_i[c]) && close(a.w_i[c], b.w_i[c]));
-            }
-            assert!(
-                same,
-                "{name}: collision {k} differs:\n grid {a:?}\n all  {b:?}"
-            );
-        }
-        eprintln!(
-            "{name}: first 400 collisions agree ({} and {} in all)",
-            grid.len(),
-            all.len()
-        );
+        assert_close_prefix(name, &grid, &all, 1000);
     }
+}
+
+/// The plate's band-entry events (a ball far above the plate waits for the time it enters the
+/// plate's band before its plate root is searched; the event moves its stored state to that
+/// time) and the pre-filter, against searching the plate root after every change: the first
+/// 1000 collisions must agree to round-off, as for the grid.
+#[test]
+fn band_entry_matches_searching_every_time() {
+    let fast = collisions("monolayer", &[], 1.0);
+    let slow = collisions(
+        "monolayer",
+        &["plate_band_entry=false", "plate_prefilter=false"],
+        1.0,
+    );
+    let bottom = fast
+        .iter()
+        .take(1000)
+        .filter(|r| r.kind == CollisionKind::BallBottom)
+        .count();
+    assert!(
+        bottom > 20,
+        "only {bottom} plate collisions among the first 1000"
+    );
+    assert_close_prefix("monolayer", &fast, &slow, 1000);
 }

@@ -522,7 +522,7 @@ impl Simulation {
         match &self.osc {
             Some(osc) => {
                 let top = rad + c.amp;
-                if p.r.z - top > PLATE_BAND_MARGIN {
+                if self.world.plate_band_entry && p.r.z - top > PLATE_BAND_MARGIN {
                     // Far above the plate's reach: only the time of entering its band; the
                     // exact root is searched then, if the trajectory has not changed before.
                     let level = top + 0.5 * PLATE_BAND_MARGIN;

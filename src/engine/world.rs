@@ -184,6 +184,9 @@ pub struct World {
     pub root_tol: f64,
     /// Put a particle exactly onto the wall after a wall collision (physics.md §4.2).
     pub position_correction: bool,
+    /// A ball far above the plate gets the time it enters the plate's band of motion instead
+    /// of a plate root (searched then, if its trajectory has not changed before).
+    pub plate_band_entry: bool,
     /// Defer each plate root search behind a cheap lower bound until it could be the
     /// particle's next event (same results, fewer searches).
     pub plate_prefilter: bool,

@@ -104,6 +104,7 @@ pub fn bare_world(
         root_tol: 1e-14,
         position_correction: true,
         plate_prefilter: true,
+        plate_band_entry: true,
         moving_wall_slip: true,
         pairs,
         cell_factor: 1.0,
