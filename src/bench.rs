@@ -281,7 +281,8 @@ pub fn bench(
         progress(&r);
         rows.push(r);
     };
-    let mono = 40.0 * scale; // 2000 cycles
+    // 2000 cycles.
+    let mono = 40.0 * scale;
     // One untimed run first: the first run in a process was 10-20 % slower than the same run
     // after it (page faults, caches, clock ramp-up), which made the first row look worse.
     md_row("warm-up", "monolayer", &[], 4.0 * scale, 0.0, false)?;
