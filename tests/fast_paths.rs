@@ -103,7 +103,8 @@ fn assert_close_prefix(
 /// The cell grid against checking every pair: with `cell_factor` larger than the box there is
 /// one cell and no crossing, so every ball is every ball's neighbour. The runs predict at
 /// different moments (the grid also at crossings), so pair times agree to round-off, not bit
-/// for bit, and chaos amplifies the difference: the first 1000 collisions must agree.
+/// for bit, and chaos amplifies the difference; the comparison covers the first 400
+/// collisions (about three per ball), well before it reaches 1e-9 (near 1000 here).
 #[test]
 fn grid_matches_all_pairs() {
     for (name, sets) in [("monolayer", vec!["n=130"]), ("cooling", vec!["n=300"])] {
@@ -114,30 +115,34 @@ fn grid_matches_all_pairs() {
         };
         let grid = with("cell_factor=1");
         let all = with("cell_factor=1000");
-        assert_close_prefix(name, &grid, &all, 1000);
+        assert_close_prefix(name, &grid, &all, 400);
     }
 }
 
 /// The plate's band-entry events (a ball far above the plate waits for the time it enters the
 /// plate's band before its plate root is searched; the event moves its stored state to that
-/// time) and the pre-filter, against searching the plate root after every change: the first
-/// 1000 collisions must agree to round-off, as for the grid.
+/// time) and the pre-filter, against searching the plate root after every change: the same
+/// collisions to round-off, as for the grid. The monolayer for its first 400 collisions; the
+/// single ball rattling between the sidewalls, whose sidewall collisions high above the plate
+/// make a band entry every flight, for its first 60 (a ball bouncing on a plate at Gamma = 20
+/// is chaotic too: the difference reaches 1e-9 near its 90th collision).
 #[test]
 fn band_entry_matches_searching_every_time() {
-    let fast = collisions("monolayer", &[], 1.0);
-    let slow = collisions(
-        "monolayer",
-        &["plate_band_entry=false", "plate_prefilter=false"],
-        1.0,
-    );
-    let bottom = fast
-        .iter()
-        .take(1000)
-        .filter(|r| r.kind == CollisionKind::BallBottom)
-        .count();
-    assert!(
-        bottom > 20,
-        "only {bottom} plate collisions among the first 1000"
-    );
-    assert_close_prefix("monolayer", &fast, &slow, 1000);
+    for (scene, seconds, count) in [("monolayer", 1.0, 400), ("single", 20.0, 60)] {
+        let fast = collisions(scene, &[], seconds);
+        let slow = collisions(
+            scene,
+            &["plate_band_entry=false", "plate_prefilter=false"],
+            seconds,
+        );
+        let bottom = fast
+            .iter()
+            .take(count)
+            .filter(|r| r.kind == CollisionKind::BallBottom)
+            .count();
+        eprintln!("{scene}: {count} collisions compared, {bottom} on the plate");
+        // Not vacuous: landings on the plate after flights above it are in the window.
+        assert!(bottom >= 3, "{scene}: only {bottom} plate collisions");
+        assert_close_prefix(scene, &fast, &slow, count);
+    }
 }

@@ -170,6 +170,10 @@ impl Gap {
 
 /// Safeguarded Newton (Numerical Recipes' `rtsafe`): root of `f` in `[a, b]` where `f(a)` and
 /// `f(b)` have opposite signs (`fa_pos`: sign of `f(a)`). `f` returns (value, derivative).
+/// When it ends on bisection (the bracket narrower than `tol`), it returns the bracket's end on
+/// `a`'s side, not its middle: for a gap that is positive at `a`, the contact is then reported
+/// at most `tol` early, never late (a late one lets the ball sink into the plate by up to
+/// `tol` times its approach speed, which `plate_root_tol = 1e-10` periods showed as 7e-10 d).
 fn safe_newton(
     f: impl Fn(f64) -> (f64, f64),
     mut a: f64,
@@ -202,11 +206,11 @@ fn safe_newton(
             last_step = hi - lo;
             x = 0.5 * (lo + hi);
             if hi - lo <= tol {
-                return x;
+                return a;
             }
         }
     }
-    x
+    a
 }
 
 /// Times in `(a, b)` at which `phase0 + omega s` is `target (mod 2 pi)`, appended to `out`.
