@@ -83,31 +83,18 @@ fn gamma_series(a: f64, x: f64) -> f64 {
 }
 
 fn gamma_cf(a: f64, x: f64) -> f64 {
-    // Q(a, x) by the Legendre continued fraction, modified Lentz.
-    let tiny = 1e-300;
+    // Q(a, x) by the Legendre continued fraction 1/(b0 + a1/(b1 + ...)), a_i = -i (i - a),
+    // b_i = x + 1 - a + 2i.
     let mut b = x + 1.0 - a;
-    let mut c = 1.0 / tiny;
-    let mut d = 1.0 / b;
-    let mut h = d;
+    let mut cf = Lentz::new(1.0 / b, 1.0 / LENTZ_TINY, 1.0 / b);
     for i in 1..10_000 {
         let an = -(i as f64) * (i as f64 - a);
         b += 2.0;
-        d = an * d + b;
-        if d.abs() < tiny {
-            d = tiny;
-        }
-        c = b + an / c;
-        if c.abs() < tiny {
-            c = tiny;
-        }
-        d = 1.0 / d;
-        let del = d * c;
-        h *= del;
-        if (del - 1.0).abs() < 1e-16 {
+        if (cf.step(an, b) - 1.0).abs() < 1e-16 {
             break;
         }
     }
-    (-x + a * x.ln() - ln_gamma(a)).exp() * h
+    (-x + a * x.ln() - ln_gamma(a)).exp() * cf.value
 }
 
 /// Upper tail of the chi-square distribution with `ndf` degrees of freedom: P(X >= x).
@@ -132,46 +119,57 @@ pub fn beta_inc(a: f64, b: f64, x: f64) -> f64 {
 }
 
 fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
-    let tiny = 1e-300;
     let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
-    let mut c = 1.0;
     let mut d = 1.0 - qab * x / qap;
-    if d.abs() < tiny {
-        d = tiny;
+    if d.abs() < LENTZ_TINY {
+        d = LENTZ_TINY;
     }
     d = 1.0 / d;
-    let mut h = d;
+    let mut cf = Lentz::new(d, 1.0, d);
     for m in 1..10_000 {
         let m = m as f64;
         let m2 = 2.0 * m;
-        let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
-        d = 1.0 + aa * d;
-        if d.abs() < tiny {
-            d = tiny;
-        }
-        c = 1.0 + aa / c;
-        if c.abs() < tiny {
-            c = tiny;
-        }
-        d = 1.0 / d;
-        h *= d * c;
-        let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
-        d = 1.0 + aa * d;
-        if d.abs() < tiny {
-            d = tiny;
-        }
-        c = 1.0 + aa / c;
-        if c.abs() < tiny {
-            c = tiny;
-        }
-        d = 1.0 / d;
-        let del = d * c;
-        h *= del;
+        cf.step(m * (b - m) * x / ((qam + m2) * (a + m2)), 1.0);
+        let del = cf.step(-(a + m) * (qab + m) * x / ((a + m2) * (qap + m2)), 1.0);
         if (del - 1.0).abs() < 1e-15 {
             break;
         }
     }
-    h
+    cf.value
+}
+
+/// Floor of the modified Lentz method's intermediate denominators (they must not be zero).
+const LENTZ_TINY: f64 = 1e-300;
+
+/// A continued fraction evaluated by the modified Lentz method (Numerical Recipes 5.2): `value`
+/// is the fraction so far, `c` and `d` the method's ratios; each step appends `a / (b + ...)`.
+struct Lentz {
+    value: f64,
+    c: f64,
+    d: f64,
+}
+
+impl Lentz {
+    fn new(value: f64, c: f64, d: f64) -> Lentz {
+        Lentz { value, c, d }
+    }
+
+    /// Append the term with partial numerator `a` and denominator `b`; returns the factor the
+    /// value changed by (1 at convergence).
+    fn step(&mut self, a: f64, b: f64) -> f64 {
+        self.d = b + a * self.d;
+        if self.d.abs() < LENTZ_TINY {
+            self.d = LENTZ_TINY;
+        }
+        self.c = b + a / self.c;
+        if self.c.abs() < LENTZ_TINY {
+            self.c = LENTZ_TINY;
+        }
+        self.d = 1.0 / self.d;
+        let del = self.c * self.d;
+        self.value *= del;
+        del
+    }
 }
 
 /// Upper tail of the F distribution with (d1, d2) degrees of freedom: P(F >= f).
@@ -206,28 +204,13 @@ pub fn erfc(x: f64) -> f64 {
         0.0
     } else {
         // erfc x = e^{-x^2}/sqrt(pi) * 1/(x + (1/2)/(x + 1/(x + (3/2)/(x + ...)))), Lentz.
-        let tiny = 1e-300;
-        let mut f = x;
-        let mut c = x;
-        let mut d = 0.0;
+        let mut cf = Lentz::new(x, x, 0.0);
         for i in 1..5_000 {
-            let a = i as f64 * 0.5;
-            d = x + a * d;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            c = x + a / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
-            d = 1.0 / d;
-            let del = c * d;
-            f *= del;
-            if (del - 1.0).abs() < 1e-16 {
+            if (cf.step(i as f64 * 0.5, x) - 1.0).abs() < 1e-16 {
                 break;
             }
         }
-        (-x * x).exp() / SQRT_PI / f
+        (-x * x).exp() / SQRT_PI / cf.value
     }
 }
 
