@@ -2,13 +2,22 @@
 //! no panic and no output file; good input works and writes what was asked.
 
 use std::path::PathBuf;
-use std::process::Command;
+use std::process::{Command, Output};
 
 /// The binary, run in a scratch directory (default outputs go to its `recordings/`).
 fn bin() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_sidewall"));
     c.current_dir(tmp(""));
     c
+}
+
+/// The command succeeded; if not, fail with what it printed on stderr.
+fn assert_ok(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -203,11 +212,7 @@ fn good_runs_write_their_summary() {
         .arg(&out_path)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     // The default recording went to recordings/ under the working directory, and inspect reads
     // the same counts back.
     let rec = tmp("recordings/single-seed1.rrd");
@@ -216,11 +221,7 @@ fn good_runs_write_their_summary() {
         .arg(&rec)
         .output()
         .unwrap();
-    assert!(
-        insp.status.success(),
-        "{}",
-        String::from_utf8_lossy(&insp.stderr)
-    );
+    assert_ok(&insp);
     let r: serde_json::Value = serde_json::from_slice(&insp.stdout).unwrap();
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
@@ -305,11 +306,7 @@ fn interrupt_flushes_summary_recording_and_checkpoint() {
         .arg(&rec)
         .output()
         .unwrap();
-    assert!(
-        insp.status.success(),
-        "{}",
-        String::from_utf8_lossy(&insp.stderr)
-    );
+    assert_ok(&insp);
     let r: serde_json::Value = serde_json::from_slice(&insp.stdout).unwrap();
     for kind in [
         "ball_ball",
@@ -327,11 +324,7 @@ fn interrupt_flushes_summary_recording_and_checkpoint() {
         .arg(&ckpt)
         .output()
         .unwrap();
-    assert!(
-        resumed.status.success(),
-        "{}",
-        String::from_utf8_lossy(&resumed.stderr)
-    );
+    assert_ok(&resumed);
     let r: serde_json::Value = serde_json::from_slice(&resumed.stdout).unwrap();
     assert!(r["events"]["ball_ball"].as_u64() > s["events"]["ball_ball"].as_u64());
 }
@@ -374,11 +367,7 @@ fn inspect_refuses_corrupt_recordings_clearly() {
         .arg(&rec)
         .output()
         .unwrap();
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
+    assert_ok(&made);
     let bytes = std::fs::read(&rec).unwrap();
     let cut = tmp("cut.rrd");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
@@ -408,11 +397,7 @@ fn summary_to_a_device_is_written_not_replaced() {
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let meta = std::fs::metadata("/dev/null").unwrap();
     assert!(!meta.is_file(), "/dev/null was replaced by a regular file");
 }
@@ -470,22 +455,14 @@ fn recordings_are_deterministic() {
             .arg(&rec)
             .output()
             .unwrap();
-        assert!(
-            made.status.success(),
-            "{}",
-            String::from_utf8_lossy(&made.stderr)
-        );
+        assert_ok(&made);
         let out = bin()
             .args(["inspect", "--json", "--force", "--events"])
             .arg(&csv)
             .arg(&rec)
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_ok(&out);
         let mut r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         r["path"] = serde_json::Value::Null;
         reports.push(r);
@@ -500,11 +477,7 @@ fn recordings_are_deterministic() {
 #[test]
 fn bench_prints_the_speed_against_error_table() {
     let out = bin().args(["bench", "--quick", "--json"]).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_ok(&out);
     let rows: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rows = rows.as_array().unwrap();
     for case in ["monolayer", "single", "plate", "cooling", "map"] {
