@@ -105,6 +105,33 @@ fn font(size: u32) -> TextStyle<'static> {
     (FONT_NAME, size).into_font().into()
 }
 
+/// A chart on `area` with the figures' caption font, margin and label areas.
+fn chart_on<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    y_label_area: u32,
+) -> ChartBuilder<'a, 'static, DB> {
+    let mut b = ChartBuilder::on(area);
+    b.caption(caption, font(16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(y_label_area);
+    b
+}
+
+/// Clear `root`, put the figure's title on it and split the rest into `rows` x `cols` panels.
+fn titled_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    (rows, cols): (usize, usize),
+) -> Result<Vec<DrawingArea<DB, Shift>>, Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    Ok(root.titled(title, font(18))?.split_evenly((rows, cols)))
+}
+
 fn marker<DB: DrawingBackend>(k: usize, c: (f64, f64)) -> DynElement<'static, DB, (f64, f64)>
 where
     DB::ErrorType: 'static,
@@ -151,9 +178,7 @@ impl Figure for Fig1 {
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let root = root.titled(&self.title, font(18))?;
-        let panels = root.split_evenly((1, 2));
+        let panels = titled_panels(root, &self.title, (1, 2))?;
         let (rl, ra, rb, ralpha) = &self.reference;
         let refcurve: Vec<(f64, f64)> = (-800..=800)
             .map(|i| {
@@ -164,11 +189,7 @@ impl Figure for Fig1 {
         for (p, log) in panels.iter().zip([false, true]) {
             let xr = if log { -7.0..7.0 } else { -3.5..3.5 };
             let caption = if log { "(b) logarithmic" } else { "(a) linear" };
-            let mut b = ChartBuilder::on(p);
-            b.caption(caption, font(16))
-                .margin(12)
-                .x_label_area_size(40)
-                .y_label_area_size(60);
+            let mut b = chart_on(p, caption, 60);
             macro_rules! body {
                 ($chart:expr) => {{
                     let mut chart = $chart;
@@ -231,15 +252,10 @@ impl Tails {
     where
         DB::ErrorType: 'static,
     {
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.title, font(16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(
-                (0.5f64..8.0f64).log_scale(),
-                (0.05f64..300.0f64).log_scale(),
-            )?;
+        let mut chart = chart_on(area, &self.title, 60).build_cartesian_2d(
+            (0.5f64..8.0f64).log_scale(),
+            (0.05f64..300.0f64).log_scale(),
+        )?;
         chart
             .configure_mesh()
             .disable_mesh()
@@ -367,12 +383,7 @@ impl Fig3 {
         }
         let pad = 0.08 * (hi - lo).max(1e-6);
         let (lo, hi) = (lo - pad, hi + pad);
-        let mut chart = ChartBuilder::on(area)
-            .caption(caption, font(16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(t0..t1, lo..hi)?;
+        let mut chart = chart_on(area, caption, 70).build_cartesian_2d(t0..t1, lo..hi)?;
         chart
             .configure_mesh()
             .disable_mesh()
@@ -432,9 +443,7 @@ impl Figure for Fig3 {
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let root = root.titled(&self.title, font(18))?;
-        let panels = root.split_evenly((2, 1));
+        let panels = titled_panels(root, &self.title, (2, 1))?;
         self.panel(&panels[0], 0.0, self.end, "(a) whole run", true)?;
         self.panel(
             &panels[1],
@@ -464,14 +473,8 @@ impl Figure for Fig4 {
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let root = root.titled(&self.title, font(18))?;
-        let panels = root.split_evenly((1, 2));
-        let mut chart = ChartBuilder::on(&panels[0])
-            .caption("(a) P(v/σ), offset", font(16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
+        let panels = titled_panels(root, &self.title, (1, 2))?;
+        let mut chart = chart_on(&panels[0], "(a) P(v/σ), offset", 60)
             .build_cartesian_2d(-6f64..6f64, (1e-6f64..1e3f64).log_scale())?;
         chart
             .configure_mesh()
