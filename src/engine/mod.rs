@@ -692,13 +692,12 @@ impl Simulation {
         t_end: f64,
         sink: &mut S,
     ) -> Result<(), SimError> {
-        while let Some(t) = self.queue.peek_time() {
-            if t > t_end {
+        // The event stays queued: every branch below sets or removes particle i's next event
+        // (an error ends the run).
+        while let Some(ev) = self.queue.first() {
+            if ev.time > t_end {
                 break;
             }
-            // The event stays queued: every branch below sets or removes particle i's next
-            // event (an error ends the run).
-            let Some(ev) = self.queue.first() else { break };
             let i = ev.i as usize;
             if self.s.particles[i].epoch != ev.epoch {
                 // Cannot happen (a particle's slot holds its latest prediction); predicting

@@ -133,10 +133,6 @@ impl EventQueue {
         self.take(k as usize);
     }
 
-    pub fn peek_time(&self) -> Option<f64> {
-        self.heap.first().map(|k| k.time)
-    }
-
     /// The earliest event, left in the queue. The caller must then set (`push`) or `remove`
     /// that particle's event: replacing the first key in place costs one sift instead of the
     /// two of `pop` and `push`, and pops in exactly the same order (the order depends on the
