@@ -699,6 +699,7 @@ impl Simulation {
                 break;
             }
             let i = ev.i as usize;
+            self.prefetch_next();
             if self.s.particles[i].epoch != ev.epoch {
                 // Cannot happen (a particle's slot holds its latest prediction); predicting
                 // again keeps the queue consistent if it ever did.
@@ -739,6 +740,20 @@ impl Simulation {
         }
         self.s.now = t_end;
         Ok(())
+    }
+
+    /// Start loading the particles of the two runners-up in the queue, one of which is usually
+    /// next, while the first event is processed. At large N those loads miss every cache and
+    /// cost more than the event's arithmetic; results do not change. (Their partners too: no
+    /// measurable gain.)
+    #[inline]
+    fn prefetch_next(&self) {
+        for ev in self.queue.runners_up() {
+            if let Some(p) = self.s.particles.get(ev.i as usize) {
+                queue::prefetch(p);
+                queue::prefetch(&p.w);
+            }
+        }
     }
 
     fn check_rate(&mut self) -> Result<(), SimError> {

@@ -4,6 +4,9 @@
 //! order, so a run is deterministic (physics.md §4.4, the role of Bizon's and DynamO's
 //! per-particle event lists with a tournament tree).
 //!
+//! A tournament tree was measured against this heap (issue 6): its fixed path up to the root
+//! was 18 % slower at N = 130 and 60 % slower at N = 10^4 in the `queue` criterion bench.
+//!
 //! The pop order is a function of the (time, sequence) keys alone, which are unique, so a queue
 //! rebuilt from its events (a checkpoint) pops exactly as the original would.
 
@@ -41,18 +44,22 @@ pub struct Event {
 
 const NOWHERE: u32 = u32::MAX;
 
-/// What the heap orders: 24 bytes, so that sifting moves little memory; the events themselves
-/// stay in their particle's slot.
-#[derive(Debug, Clone, Copy)]
-struct Key {
-    time: f64,
-    seq: u64,
-    i: u32,
+/// Start loading the cache line of `x` without waiting for it (a hint: no effect on results).
+#[inline(always)]
+pub fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and writes nothing; the pointer comes from a reference.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
-impl Key {
+impl Event {
     #[inline]
-    fn before(&self, other: &Key) -> bool {
+    fn before(&self, other: &Event) -> bool {
         // Times are never NaN (predictions are finite or absent), so plain comparisons order
         // them as `total_cmp` does, at a fraction of its cost.
         self.time < other.time || (self.time == other.time && self.seq < other.seq)
@@ -61,12 +68,12 @@ impl Key {
 
 #[derive(Debug, Clone, Default)]
 pub struct EventQueue {
-    /// Heap of keys, each particle at most once.
-    heap: Vec<Key>,
-    /// Position of each particle's key in `heap`, or NOWHERE.
+    /// Heap of the events, each particle's at most once. The events sit in the heap itself, so
+    /// that the first one is read from the heap's first cache line (a separate slot per
+    /// particle was a cache miss per event at large N).
+    heap: Vec<Event>,
+    /// Position of each particle's event in `heap`, or NOWHERE.
     pos: Vec<u32>,
-    /// Each particle's pending event.
-    slots: Vec<Option<Event>>,
     seq: u64,
 }
 
@@ -75,7 +82,6 @@ impl EventQueue {
         EventQueue {
             heap: Vec::with_capacity(n),
             pos: vec![NOWHERE; n],
-            slots: vec![None; n],
             seq: 0,
         }
     }
@@ -83,7 +89,6 @@ impl EventQueue {
     fn ensure(&mut self, iu: usize) {
         if iu >= self.pos.len() {
             self.pos.resize(iu + 1, NOWHERE);
-            self.slots.resize(iu + 1, None);
         }
     }
 
@@ -97,23 +102,17 @@ impl EventQueue {
             epoch,
             kind,
         };
-        let key = Key {
-            time,
-            seq: self.seq,
-            i,
-        };
         let iu = i as usize;
         self.ensure(iu);
-        self.slots[iu] = Some(ev);
         match self.pos[iu] {
             NOWHERE => {
-                self.heap.push(key);
+                self.heap.push(ev);
                 self.sift_up(self.heap.len() - 1);
             }
             k => {
                 let k = k as usize;
-                let earlier = key.before(&self.heap[k]);
-                self.heap[k] = key;
+                let earlier = ev.before(&self.heap[k]);
+                self.heap[k] = ev;
                 if earlier {
                     self.sift_up(k);
                 } else {
@@ -138,7 +137,14 @@ impl EventQueue {
     /// two of `pop` and `push`, and pops in exactly the same order (the order depends on the
     /// keys alone).
     pub fn first(&self) -> Option<Event> {
-        self.heap.first().and_then(|k| self.slots[k.i as usize])
+        self.heap.first().copied()
+    }
+
+    /// The two events that follow the first one in the heap (its children): one of them comes
+    /// next, unless the first particle's own new prediction is earlier. For prefetching.
+    #[inline]
+    pub fn runners_up(&self) -> &[Event] {
+        self.heap.get(1..self.heap.len().min(3)).unwrap_or(&[])
     }
 
     pub fn pop(&mut self) -> Option<Event> {
@@ -159,7 +165,7 @@ impl EventQueue {
             self.sift_down(k);
             self.sift_up(self.pos[last.i as usize] as usize);
         }
-        self.slots[key.i as usize].take()
+        Some(key)
     }
 
     /// Move the key at `k` up to its place (hole technique: one write per level).
@@ -215,20 +221,14 @@ impl EventQueue {
     /// Subtract `dt` from every queued time (clock rebase). Rounding is monotone, so the order of
     /// events is kept (times that become equal keep their sequence order): no reordering needed.
     pub fn shift(&mut self, dt: f64) {
-        for k in &mut self.heap {
-            k.time -= dt;
-        }
-        for e in self.slots.iter_mut().flatten() {
+        for e in &mut self.heap {
             e.time -= dt;
         }
     }
 
     /// All queued events (for checkpoints).
     pub fn events(&self) -> Vec<Event> {
-        self.heap
-            .iter()
-            .filter_map(|k| self.slots[k.i as usize])
-            .collect()
+        self.heap.clone()
     }
 
     /// Rebuild from events and the last sequence number (for checkpoints).
@@ -238,12 +238,7 @@ impl EventQueue {
         for ev in events {
             let iu = ev.i as usize;
             q.ensure(iu);
-            q.slots[iu] = Some(ev);
-            q.heap.push(Key {
-                time: ev.time,
-                seq: ev.seq,
-                i: ev.i,
-            });
+            q.heap.push(ev);
             let k = q.heap.len() - 1;
             q.sift_up(k);
         }
