@@ -4,6 +4,8 @@
 //! crossing events, never because of where round-off puts it.
 
 use glam::DVec3;
+
+use super::memory;
 use serde::{Deserialize, Serialize};
 
 /// The grid; serialisable so that a checkpoint keeps the order of particles within cells (it
@@ -41,9 +43,16 @@ impl Grid {
             n,
             origin: lo,
             size,
-            head: vec![NONE; n[0] * n[1] * n[2]],
-            next: vec![NONE; n_particles],
-            prev: vec![NONE; n_particles],
+            head: memory::filled(n[0] * n[1] * n[2], NONE),
+            next: memory::filled(n_particles, NONE),
+            prev: memory::filled(n_particles, NONE),
+        }
+    }
+
+    /// Move the arrays to buffers advised for huge pages (after deserialising a checkpoint).
+    pub fn advise_huge_pages(&mut self) {
+        for v in [&mut self.head, &mut self.next, &mut self.prev] {
+            *v = memory::copied(v);
         }
     }
 

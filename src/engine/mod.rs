@@ -12,6 +12,7 @@
 //! has collided meanwhile the particle is simply predicted again.
 
 pub mod grid;
+mod memory;
 pub mod queue;
 pub mod sink;
 pub mod world;
@@ -213,24 +214,22 @@ impl Simulation {
     pub fn new(world: World, initial: &[ParticleState]) -> Result<Simulation, SimError> {
         let c = world.container;
         let osc = oscillator(&world);
-        let particles = initial
-            .iter()
-            .map(|s| Particle {
-                r: s.r,
-                v: s.v,
-                w: s.w,
-                t: 0.0,
-                t_coll: NEVER,
-                count: 0,
-                epoch: 0,
-                cell: [0; 3],
-                touching: None,
-                own: None,
-                plate_bound: None,
-                cross: None,
-                recent: 0,
-            })
-            .collect();
+        let mut particles = memory::with_capacity(initial.len());
+        particles.extend(initial.iter().map(|s| Particle {
+            r: s.r,
+            v: s.v,
+            w: s.w,
+            t: 0.0,
+            t_coll: NEVER,
+            count: 0,
+            epoch: 0,
+            cell: [0; 3],
+            touching: None,
+            own: None,
+            plate_bound: None,
+            cross: None,
+            recent: 0,
+        }));
         let grid = if world.pairs && initial.len() > 1 {
             let lo = DVec3::new(0.0, 0.0, -c.amp);
             let hi = DVec3::new(c.width, c.gap, c.height + c.amp);
@@ -302,11 +301,16 @@ impl Simulation {
                 "the checkpoint does not match the scene".into(),
             ));
         }
+        let mut s = saved.state;
+        s.particles = memory::copied(&s.particles);
+        if let Some(g) = &mut s.grid {
+            g.advise_huge_pages();
+        }
         Ok(Simulation {
             world,
             osc,
             queue: EventQueue::from_parts(n, saved.events, saved.seq),
-            s: saved.state,
+            s,
         })
     }
 

@@ -80,8 +80,8 @@ pub struct EventQueue {
 impl EventQueue {
     pub fn with_particles(n: usize) -> EventQueue {
         EventQueue {
-            heap: Vec::with_capacity(n),
-            pos: vec![NOWHERE; n],
+            heap: super::memory::with_capacity(n),
+            pos: super::memory::filled(n, NOWHERE),
             seq: 0,
         }
     }
