@@ -9,6 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::engine::queue::QueueKind;
 use crate::physics::model::{RestitutionLaw, TcScope, TcTangential};
 
 /// Standard gravity, used as the time unit's reference when the scene has no gravity.
@@ -83,6 +84,8 @@ pub struct Params {
     pub plate_prefilter: bool,
     pub plate_band_entry: bool,
     pub cell_factor: f64,
+    #[serde(default)]
+    pub event_queue: QueueKind,
     pub band_lo: f64,
     pub band_hi: f64,
     pub band_reference: BandReference,
@@ -300,6 +303,12 @@ pub const KEYS: &[KeyDoc] = &[
         doc: "minimum cell size of the neighbour grid",
     },
     KeyDoc {
+        key: "event_queue",
+        unit: "",
+        doc: "`auto`: a calendar queue over a binary heap from 4096 particles on, the heap \
+              below; or always `heap` or `calendar` (identical results, speed only)",
+    },
+    KeyDoc {
         key: "band_lo",
         unit: "d",
         doc: "measurement band: lower height",
@@ -419,6 +428,7 @@ impl Params {
             plate_prefilter: true,
             plate_band_entry: true,
             cell_factor: 1.0,
+            event_queue: QueueKind::Auto,
             band_lo: 11.0,
             band_hi: 12.0,
             band_reference: BandReference::Mean,

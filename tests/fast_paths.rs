@@ -66,6 +66,33 @@ fn plate_prefilter_changes_nothing() {
     }
 }
 
+/// The calendar queue against the plain binary heap: the same events in the same order, so
+/// bitwise equal collisions, on the paper's monolayer (calendar forced on, many clock
+/// rebases, each of which rebuilds the calendar) and at N = 5000, where `auto` picks it.
+#[test]
+fn calendar_queue_changes_nothing() {
+    let cases: [(&[&str], &str, f64); 2] = [
+        (&[], "event_queue=calendar", 3.0),
+        (&["n=5000", "box_width=1846"], "event_queue=auto", 0.1),
+    ];
+    for (sets, fast_flag, seconds) in cases {
+        let with = |flag: &str| {
+            let mut v: Vec<&str> = sets.to_vec();
+            v.push(flag);
+            collisions("monolayer", &v, seconds)
+        };
+        let fast = with(fast_flag);
+        let slow = with("event_queue=heap");
+        assert!(
+            slow.len() > 50_000,
+            "{sets:?}: only {} collisions",
+            slow.len()
+        );
+        assert_same(&fast, &slow);
+        eprintln!("{sets:?} {fast_flag}: {} collisions identical", slow.len());
+    }
+}
+
 /// The first `k` collisions of two runs that may differ by round-off: the same collisions (a
 /// pair may be found from either side), at the same times, places and outcomes to 1e-9.
 fn assert_close_prefix(

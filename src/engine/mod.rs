@@ -242,10 +242,11 @@ impl Simulation {
         } else {
             None
         };
+        let queue = EventQueue::new(initial.len(), world.event_queue.calendar(initial.len()));
         let mut sim = Simulation {
             world,
             osc,
-            queue: EventQueue::with_particles(initial.len()),
+            queue,
             s: Evolving {
                 particles,
                 grid,
@@ -306,10 +307,12 @@ impl Simulation {
         if let Some(g) = &mut s.grid {
             g.advise_huge_pages();
         }
+        let queue =
+            EventQueue::from_parts(n, world.event_queue.calendar(n), saved.events, saved.seq);
         Ok(Simulation {
             world,
             osc,
-            queue: EventQueue::from_parts(n, saved.events, saved.seq),
+            queue,
             s,
         })
     }

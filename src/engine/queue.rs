@@ -66,22 +66,116 @@ impl Event {
     }
 }
 
+/// Which queue the engine uses (config key `event_queue`). Both pop the same events in the
+/// same order, so the choice changes speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QueueKind {
+    /// The calendar from [`CALENDAR_MIN_N`] particles on, the plain heap below.
+    #[default]
+    Auto,
+    Heap,
+    Calendar,
+}
+
+impl QueueKind {
+    /// Whether `n` particles get the calendar.
+    pub fn calendar(self, n: usize) -> bool {
+        match self {
+            QueueKind::Auto => n >= CALENDAR_MIN_N,
+            QueueKind::Heap => false,
+            QueueKind::Calendar => true,
+        }
+    }
+}
+
+/// `pos` of a particle whose event is in the calendar's lists, not in the heap.
+const IN_LIST: u32 = u32::MAX - 1;
+
+/// The calendar is used from this many particles on: below, the heap is small enough to stay
+/// in cache and a calendar only adds work (measured in issue 6).
+pub const CALENDAR_MIN_N: usize = 4096;
+
+/// Events per bucket the calendar aims at (N = 6e4: 6 and 16 were about 15 % faster than the
+/// heap, 1 and 2 about 5 %).
+const EVENTS_PER_BUCKET: f64 = 6.0;
+
+/// The events not yet due, in time buckets (a calendar queue, R. Brown, Comm. ACM 31, 1220
+/// (1988); G. Paul, J. Comput. Phys. 221, 615 (2007) for event-driven MD): a ring of buckets
+/// of width `w` (one doubly linked list each, through `next`/`prev`), and one overflow list
+/// for events a whole ring or more ahead. Every event of bucket `cur` or earlier is in the
+/// heap and every other is here, so the heap's first event is the earliest of all.
+#[derive(Debug, Clone, Default)]
+struct Calendar {
+    /// 1 / bucket width; 0 when the calendar is off (every event is then in the heap).
+    inv_w: f64,
+    /// The heap holds every event whose bucket is at most `cur`.
+    cur: i64,
+    /// Ring size minus one (the ring size is a power of two).
+    mask: usize,
+    /// First particle of each ring list, then of the overflow list (index `mask + 1`).
+    heads: Vec<u32>,
+    /// Each particle's place in its list and its event, in one cache line.
+    nodes: Vec<Node>,
+    listed: usize,
+    overflow: usize,
+    /// Events set since the calendar was last built (they set the bucket width).
+    pushes: u64,
+}
+
+/// A listed particle's links, list and event (64 bytes: one cache line per particle).
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Node {
+    event: Event,
+    next: u32,
+    prev: u32,
+    list: u32,
+}
+
+impl Calendar {
+    #[inline]
+    fn bucket(&self, t: f64) -> i64 {
+        (t * self.inv_w).floor() as i64
+    }
+
+    #[inline]
+    fn overflow_list(&self) -> u32 {
+        (self.mask + 1) as u32
+    }
+}
+
 #[derive(Debug, Clone, Default)]
 pub struct EventQueue {
-    /// Heap of the events, each particle's at most once. The events sit in the heap itself, so
-    /// that the first one is read from the heap's first cache line (a separate slot per
-    /// particle was a cache miss per event at large N).
+    /// Heap of the events, each particle's at most once (with the calendar on, only the events
+    /// due in its current bucket). The events sit in the heap itself, so that the first one is
+    /// read from the heap's first cache line (a separate slot per particle was a cache miss
+    /// per event at large N).
     heap: Vec<Event>,
-    /// Position of each particle's event in `heap`, or NOWHERE.
+    /// Position of each particle's event in `heap`, IN_LIST, or NOWHERE.
     pos: Vec<u32>,
+    cal: Calendar,
+    /// Whether the calendar is used (it is switched on at the first `shift`, once the event
+    /// rate that sets its bucket width is known).
+    use_calendar: bool,
     seq: u64,
 }
 
 impl EventQueue {
+    /// A queue for `n` particles: a plain heap below [`CALENDAR_MIN_N`], a calendar over a
+    /// heap from there on.
     pub fn with_particles(n: usize) -> EventQueue {
+        EventQueue::new(n, n >= CALENDAR_MIN_N)
+    }
+
+    /// A queue for `n` particles, with or without the calendar (the two pop the same events in
+    /// the same order; the plain heap is the calendar's reference).
+    pub fn new(n: usize, calendar: bool) -> EventQueue {
         EventQueue {
             heap: super::memory::with_capacity(n),
             pos: super::memory::filled(n, NOWHERE),
+            cal: Calendar::default(),
+            use_calendar: calendar,
             seq: 0,
         }
     }
@@ -89,6 +183,10 @@ impl EventQueue {
     fn ensure(&mut self, iu: usize) {
         if iu >= self.pos.len() {
             self.pos.resize(iu + 1, NOWHERE);
+            if self.cal.inv_w > 0.0 {
+                let spare = self.cal.nodes[0];
+                self.cal.nodes.resize(iu + 1, spare);
+            }
         }
     }
 
@@ -104,10 +202,18 @@ impl EventQueue {
         };
         let iu = i as usize;
         self.ensure(iu);
+        if self.use_calendar {
+            self.cal.pushes += 1;
+            if self.cal.bucket(time) > self.cal.cur {
+                self.push_later(ev);
+                return;
+            }
+        }
         match self.pos[iu] {
-            NOWHERE => {
-                self.heap.push(ev);
-                self.sift_up(self.heap.len() - 1);
+            NOWHERE => self.heap_insert(ev),
+            IN_LIST => {
+                self.unlink(iu);
+                self.heap_insert(ev);
             }
             k => {
                 let k = k as usize;
@@ -122,21 +228,147 @@ impl EventQueue {
         }
     }
 
+    /// Set an event that is not due in the calendar's current bucket.
+    fn push_later(&mut self, ev: Event) {
+        let iu = ev.i as usize;
+        match self.pos[iu] {
+            NOWHERE => {}
+            IN_LIST => {
+                self.unlink(iu);
+            }
+            k => {
+                self.take(k as usize);
+            }
+        }
+        self.link(ev);
+    }
+
+    fn heap_insert(&mut self, ev: Event) {
+        self.heap.push(ev);
+        self.sift_up(self.heap.len() - 1);
+    }
+
+    /// Put `ev` (not due yet) into its bucket's list, or the overflow list.
+    fn link(&mut self, ev: Event) {
+        let c = &mut self.cal;
+        let iu = ev.i as usize;
+        let b = c.bucket(ev.time);
+        let list = if b < c.cur + (c.mask as i64 + 1) {
+            (b as usize & c.mask) as u32
+        } else {
+            c.overflow += 1;
+            c.overflow_list()
+        };
+        let head = c.heads[list as usize];
+        c.nodes[iu] = Node {
+            event: ev,
+            next: head,
+            prev: NOWHERE,
+            list,
+        };
+        if head != NOWHERE {
+            c.nodes[head as usize].prev = ev.i;
+        }
+        c.heads[list as usize] = ev.i;
+        c.listed += 1;
+        self.pos[iu] = IN_LIST;
+    }
+
+    /// Take particle `iu`'s event out of its list.
+    fn unlink(&mut self, iu: usize) -> Event {
+        let c = &mut self.cal;
+        let node = c.nodes[iu];
+        let (p, n) = (node.prev, node.next);
+        let list = node.list as usize;
+        if p == NOWHERE {
+            c.heads[list] = n;
+        } else {
+            c.nodes[p as usize].next = n;
+        }
+        if n != NOWHERE {
+            c.nodes[n as usize].prev = p;
+        }
+        if list == c.mask + 1 {
+            c.overflow -= 1;
+        }
+        c.listed -= 1;
+        self.pos[iu] = NOWHERE;
+        node.event
+    }
+
+    /// Move the calendar on to its next bucket: at the start of each ring, the overflow events
+    /// now less than a ring ahead go to their buckets; then the bucket's events go to the heap.
+    /// When only overflow events are left, jump to the earliest.
+    fn advance(&mut self) {
+        let ring = self.cal.mask as i64 + 1;
+        if self.cal.overflow == self.cal.listed {
+            let mut earliest = i64::MAX;
+            let mut j = self.cal.heads[self.cal.mask + 1];
+            while j != NOWHERE {
+                let ju = j as usize;
+                earliest = earliest.min(self.cal.bucket(self.cal.nodes[ju].event.time));
+                j = self.cal.nodes[ju].next;
+            }
+            self.cal.cur = earliest;
+            self.rescan_overflow();
+            return;
+        }
+        self.cal.cur += 1;
+        if self.cal.cur.rem_euclid(ring) == 0 {
+            self.rescan_overflow();
+        }
+        let slot = self.cal.cur as usize & self.cal.mask;
+        while self.cal.heads[slot] != NOWHERE {
+            let j = self.cal.heads[slot] as usize;
+            let ev = self.unlink(j);
+            debug_assert_eq!(self.cal.bucket(ev.time), self.cal.cur);
+            self.heap_insert(ev);
+        }
+    }
+
+    /// Relink the overflow events that are now less than a ring ahead (or due).
+    fn rescan_overflow(&mut self) {
+        let ring = self.cal.mask as i64 + 1;
+        let mut j = self.cal.heads[self.cal.mask + 1];
+        while j != NOWHERE {
+            let ju = j as usize;
+            let after = self.cal.nodes[ju].next;
+            let b = self.cal.bucket(self.cal.nodes[ju].event.time);
+            if b < self.cal.cur + ring {
+                let ev = self.unlink(ju);
+                if b <= self.cal.cur {
+                    self.heap_insert(ev);
+                } else {
+                    self.link(ev);
+                }
+            }
+            j = after;
+        }
+    }
+
     /// Drop particle `i`'s event, if it has one.
     pub fn remove(&mut self, i: u32) {
         let iu = i as usize;
-        let Some(&k) = self.pos.get(iu) else { return };
-        if k == NOWHERE {
-            return;
+        match self.pos.get(iu) {
+            None | Some(&NOWHERE) => {}
+            Some(&IN_LIST) => {
+                self.unlink(iu);
+            }
+            Some(&k) => {
+                self.take(k as usize);
+            }
         }
-        self.take(k as usize);
     }
 
     /// The earliest event, left in the queue. The caller must then set (`push`) or `remove`
     /// that particle's event: replacing the first key in place costs one sift instead of the
     /// two of `pop` and `push`, and pops in exactly the same order (the order depends on the
     /// keys alone).
-    pub fn first(&self) -> Option<Event> {
+    #[inline]
+    pub fn first(&mut self) -> Option<Event> {
+        while self.heap.is_empty() && self.cal.listed > 0 {
+            self.advance();
+        }
         self.heap.first().copied()
     }
 
@@ -148,11 +380,8 @@ impl EventQueue {
     }
 
     pub fn pop(&mut self) -> Option<Event> {
-        if self.heap.is_empty() {
-            None
-        } else {
-            self.take(0)
-        }
+        self.first()?;
+        self.take(0)
     }
 
     fn take(&mut self, k: usize) -> Option<Event> {
@@ -211,36 +440,114 @@ impl EventQueue {
     }
 
     pub fn len(&self) -> usize {
-        self.heap.len()
+        self.heap.len() + self.cal.listed
     }
 
     pub fn is_empty(&self) -> bool {
-        self.heap.is_empty()
+        self.len() == 0
     }
 
     /// Subtract `dt` from every queued time (clock rebase). Rounding is monotone, so the order of
-    /// events is kept (times that become equal keep their sequence order): no reordering needed.
+    /// events is kept (times that become equal keep their sequence order). The heap needs no
+    /// reordering; the calendar is built again, with a bucket width from the events set
+    /// during the `dt` that ended.
     pub fn shift(&mut self, dt: f64) {
         for e in &mut self.heap {
             e.time -= dt;
+        }
+        if !self.use_calendar {
+            return;
+        }
+        for (i, &p) in self.pos.iter().enumerate() {
+            if p == IN_LIST {
+                self.cal.nodes[i].event.time -= dt;
+            }
+        }
+        let rate = self.cal.pushes as f64 / dt;
+        let inv_w = if rate > 0.0 && rate.is_finite() {
+            rate / EVENTS_PER_BUCKET
+        } else {
+            self.cal.inv_w
+        };
+        self.build(self.events(), inv_w);
+    }
+
+    /// Put `events` into a calendar with buckets of width `1 / inv_w` (all into the heap if
+    /// `inv_w` is 0) and a ring of at least as many buckets as particles. At an event rate R,
+    /// a width of E/R puts about E = [`EVENTS_PER_BUCKET`] events into a bucket.
+    fn build(&mut self, events: Vec<Event>, inv_w: f64) {
+        let n = self.pos.len();
+        let ring = n.next_power_of_two().max(2);
+        let none = Event {
+            time: 0.0,
+            seq: 0,
+            i: 0,
+            epoch: 0,
+            kind: EventKind::Recheck,
+        };
+        self.heap.clear();
+        self.pos.iter_mut().for_each(|p| *p = NOWHERE);
+        let mut cal = std::mem::take(&mut self.cal);
+        cal.inv_w = inv_w;
+        cal.mask = ring - 1;
+        let refill = |v: &mut Vec<u32>, len: usize| {
+            if v.len() == len {
+                v.iter_mut().for_each(|x| *x = NOWHERE);
+            } else {
+                *v = super::memory::filled(len, NOWHERE);
+            }
+        };
+        refill(&mut cal.heads, ring + 1);
+        if cal.nodes.len() != n {
+            let spare = Node {
+                event: none,
+                next: NOWHERE,
+                prev: NOWHERE,
+                list: NOWHERE,
+            };
+            cal.nodes = super::memory::filled(n, spare);
+        }
+        cal.listed = 0;
+        cal.overflow = 0;
+        cal.pushes = 0;
+        let first = events.iter().map(|e| e.time).fold(f64::INFINITY, f64::min);
+        cal.cur = if first.is_finite() {
+            cal.bucket(first)
+        } else {
+            0
+        };
+        self.cal = cal;
+        for ev in events {
+            if self.cal.bucket(ev.time) <= self.cal.cur {
+                self.heap_insert(ev);
+            } else {
+                self.link(ev);
+            }
         }
     }
 
     /// All queued events (for checkpoints).
     pub fn events(&self) -> Vec<Event> {
-        self.heap.clone()
+        let mut all = self.heap.clone();
+        all.extend(
+            self.pos
+                .iter()
+                .enumerate()
+                .filter(|(_, &p)| p == IN_LIST)
+                .map(|(i, _)| self.cal.nodes[i].event),
+        );
+        all
     }
 
-    /// Rebuild from events and the last sequence number (for checkpoints).
-    pub fn from_parts(n: usize, events: Vec<Event>, seq: u64) -> EventQueue {
-        let mut q = EventQueue::with_particles(n);
+    /// Rebuild from events and the last sequence number (for checkpoints). The calendar, if
+    /// used, starts again at the next `shift`.
+    pub fn from_parts(n: usize, calendar: bool, events: Vec<Event>, seq: u64) -> EventQueue {
+        let mut q = EventQueue::new(n, calendar);
         q.seq = seq;
         for ev in events {
             let iu = ev.i as usize;
             q.ensure(iu);
-            q.heap.push(ev);
-            let k = q.heap.len() - 1;
-            q.sift_up(k);
+            q.heap_insert(ev);
         }
         q
     }
@@ -281,22 +588,45 @@ mod tests {
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
     }
 
-    /// The indexed heap pops exactly what a reference (sort by time, then sequence) gives, on
-    /// random pushes, replacements and removals.
+    /// The heap, and the calendar over it, pop exactly what a reference (sort by time, then
+    /// sequence) gives, on random pushes, replacements, removals and clock shifts. The coarse
+    /// times make ties. The clock shifts set the calendar's bucket width: with shifts of
+    /// 0.5 to 10, 5 to 100 and 500 to 10^4 the pending events span some 10^4, 10^2 and 2
+    /// buckets, so the overflow list, jumps over empty rings and single buckets all occur.
     #[test]
     fn matches_a_sorted_reference() {
+        against_reference(false, 1.0);
+        for shift_unit in [0.5, 5.0, 500.0] {
+            against_reference(true, shift_unit);
+        }
+    }
+
+    fn against_reference(calendar: bool, shift_unit: f64) {
+        let scale = 0.5;
         use rand::{Rng, SeedableRng};
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
-        let n = 50;
-        let mut q = EventQueue::with_particles(n);
+        let n = 300;
+        let mut q = EventQueue::new(n, calendar);
         let mut reference: Vec<Option<(f64, u64)>> = vec![None; n];
         let mut seq = 0;
-        for step in 0..20_000 {
+        for step in 0..100_000 {
             let i = rng.random_range(0..n);
+            if step % 997 == 0 {
+                // Rebuilt from its events, as from a checkpoint.
+                q = EventQueue::from_parts(n, calendar, q.events(), q.seq());
+            }
+            if step % 500 == 499 {
+                let dt = shift_unit * rng.random_range(1..20) as f64;
+                q.shift(dt);
+                for (t, _) in reference.iter_mut().flatten() {
+                    *t -= dt;
+                }
+            }
+            assert_eq!(q.len(), reference.iter().flatten().count(), "step {step}");
             match rng.random_range(0..4) {
                 0 | 1 => {
                     // Coarse times so that ties occur.
-                    let t = (rng.random_range(0..100) as f64) * 0.5;
+                    let t = (rng.random_range(0..100) as f64) * scale;
                     q.push(t, i as u32, 0, EventKind::Recheck);
                     seq += 1;
                     reference[i] = Some((t, seq));
@@ -312,10 +642,10 @@ mod tests {
                     assert_eq!(
                         want,
                         got.map(|e| (e.time, e.seq, e.i as usize)),
-                        "step {step}"
+                        "calendar {calendar}, shifts of {shift_unit}, step {step}"
                     );
                     if let Some((t0, _, k)) = want {
-                        let t = t0 + (rng.random_range(0..40) as f64) * 0.5;
+                        let t = t0 + (rng.random_range(0..40) as f64) * scale;
                         q.push(t, k as u32, 0, EventKind::Recheck);
                         seq += 1;
                         reference[k] = Some((t, seq));
@@ -327,7 +657,11 @@ mod tests {
                     match (want, got) {
                         (None, None) => {}
                         (Some((t, s, k)), Some(e)) => {
-                            assert_eq!((e.time, e.seq, e.i as usize), (t, s, k), "step {step}");
+                            assert_eq!(
+                                (e.time, e.seq, e.i as usize),
+                                (t, s, k),
+                                "calendar {calendar}, shifts of {shift_unit}, step {step}"
+                            );
                             reference[k] = None;
                         }
                         (w, g) => panic!("step {step}: {w:?} vs {g:?}"),

@@ -197,6 +197,8 @@ pub struct World {
     pub pairs: bool,
     /// Cells are at least this many diameters wide.
     pub cell_factor: f64,
+    /// The event queue (same events in the same order either way).
+    pub event_queue: super::queue::QueueKind,
     /// Clock period: the drive period, or a fixed interval for a static box. The clock is kept
     /// in `[0, period]` and rebased every period so that it never loses precision.
     pub period: f64,
