@@ -209,6 +209,9 @@ fn recording_row(duration_s: f64, pairs: usize) -> Result<BenchRow, BenchError> 
     let mut last = None;
     for _ in 0..pairs {
         off.push(timed_recording(duration_s, None, 0.0)?.0);
+        // Each run writes a new file, as `sidewall run` does by default: truncating the last
+        // run's (tens of MB in the page cache) is not part of recording.
+        let _ = std::fs::remove_file(&path);
         let (t, s) = timed_recording(duration_s, Some(&path), 1000.0)?;
         on.push(t);
         last = Some(s);
@@ -221,7 +224,8 @@ fn recording_row(duration_s: f64, pairs: usize) -> Result<BenchRow, BenchError> 
     Ok(BenchRow {
         case: "monolayer, recording".into(),
         settings: format!(
-            "1000 frames/s, every collision; {:.1} MB per sim s; median of {pairs} pairs, {off:.2} s off",
+            "{:.0} cycles, 1000 frames/s, every collision; {:.1} MB per sim s; median of {pairs} pairs, {off:.2} s off",
+            s.cycles,
             bytes as f64 / 1e6 / s.sim_time_s
         ),
         collisions: s.collisions,
@@ -332,7 +336,9 @@ pub fn bench(
         )?,
         &mut rows,
     );
-    push(recording_row(10.0 * scale.sqrt(), 5)?, &mut rows);
+    // The monolayer's default run length (1000 cycles): start-up and closing the file are a
+    // fixed cost that a shorter run would overweight.
+    push(recording_row(20.0 * scale.sqrt(), 5)?, &mut rows);
     // Scaling: same density and drive, wider box; about 2e6 collisions (1e6 for N = 6e4) after
     // a warm-up of 25 cycles from the starting lattice, timed the same way at every N.
     let warmup = 0.5 * scale;
