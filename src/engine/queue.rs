@@ -133,6 +133,22 @@ struct Node {
     list: u32,
 }
 
+impl Node {
+    /// The node of a particle that is in no list.
+    const UNUSED: Node = Node {
+        event: Event {
+            time: 0.0,
+            seq: 0,
+            i: 0,
+            epoch: 0,
+            kind: EventKind::Recheck,
+        },
+        next: NOWHERE,
+        prev: NOWHERE,
+        list: NOWHERE,
+    };
+}
+
 impl Calendar {
     #[inline]
     fn bucket(&self, t: f64) -> i64 {
@@ -184,8 +200,7 @@ impl EventQueue {
         if iu >= self.pos.len() {
             self.pos.resize(iu + 1, NOWHERE);
             if self.cal.inv_w > 0.0 {
-                let spare = self.cal.nodes[0];
-                self.cal.nodes.resize(iu + 1, spare);
+                self.cal.nodes.resize(iu + 1, Node::UNUSED);
             }
         }
     }
@@ -478,13 +493,6 @@ impl EventQueue {
     fn build(&mut self, events: Vec<Event>, inv_w: f64) {
         let n = self.pos.len();
         let ring = n.next_power_of_two().max(2);
-        let none = Event {
-            time: 0.0,
-            seq: 0,
-            i: 0,
-            epoch: 0,
-            kind: EventKind::Recheck,
-        };
         self.heap.clear();
         self.pos.iter_mut().for_each(|p| *p = NOWHERE);
         let mut cal = std::mem::take(&mut self.cal);
@@ -499,13 +507,7 @@ impl EventQueue {
         };
         refill(&mut cal.heads, ring + 1);
         if cal.nodes.len() != n {
-            let spare = Node {
-                event: none,
-                next: NOWHERE,
-                prev: NOWHERE,
-                list: NOWHERE,
-            };
-            cal.nodes = super::memory::filled(n, spare);
+            cal.nodes = super::memory::filled(n, Node::UNUSED);
         }
         cal.listed = 0;
         cal.overflow = 0;
