@@ -4,9 +4,9 @@
 //! crossing events, never because of where round-off puts it.
 
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 
 use super::memory;
-use serde::{Deserialize, Serialize};
 
 /// The grid; serialisable so that a checkpoint keeps the order of particles within cells (it
 /// decides the order of equal-time predictions, and a resumed run must be bitwise identical).
