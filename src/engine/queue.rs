@@ -181,7 +181,7 @@ impl EventQueue {
     /// A queue for `n` particles: a plain heap below [`CALENDAR_MIN_N`], a calendar over a
     /// heap from there on.
     pub fn with_particles(n: usize) -> EventQueue {
-        EventQueue::new(n, n >= CALENDAR_MIN_N)
+        EventQueue::new(n, QueueKind::Auto.calendar(n))
     }
 
     /// A queue for `n` particles, with or without the calendar (the two pop the same events in
