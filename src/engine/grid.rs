@@ -8,20 +8,45 @@ use serde::{Deserialize, Serialize};
 
 use super::memory;
 
-/// The grid; serialisable so that a checkpoint keeps the order of particles within cells (it
+/// The grid. Serialisable so that a checkpoint keeps the order of particles within cells (it
 /// decides the order of equal-time predictions, and a resumed run must be bitwise identical).
 ///
 /// Cells are doubly linked lists: 4 bytes of head per cell, so that the neighbourhood of a
 /// particle, mostly empty cells in a dilute gas, is read from a few cache lines (a `Vec` per
 /// cell cost a 24-byte header load per cell visited).
+///
+/// The heads are stored with a layer of cells that stay empty around the grid on every axis
+/// with more than one cell. The neighbourhood of every cell is then the same list of offsets,
+/// walked with a fixed trip count: clamping the ranges at the edges cost four mispredicted
+/// branches per neighbour search at N = 130 (callgrind). Checkpoints keep the unpadded layout.
 #[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(try_from = "GridRepr", into = "GridRepr")]
 pub struct Grid {
     pub n: [usize; 3],
     pub origin: DVec3,
     pub size: DVec3,
-    /// First particle of each cell, or NONE.
+    /// First particle of each padded cell, or NONE.
     head: Vec<u32>,
     /// Next and previous particle in the same cell, or NONE.
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    /// Padding per axis (1 on axes with more than one cell, else 0).
+    pad: [usize; 3],
+    /// Padded extent per axis.
+    m: [usize; 3],
+    /// Offsets in `head` of the 3x3x3 block around a cell (fewer on single-cell axes), in
+    /// z, y, x order.
+    offsets: [isize; 27],
+    n_offsets: usize,
+}
+
+/// A grid as checkpoints store it: heads without the padding.
+#[derive(Serialize, Deserialize)]
+struct GridRepr {
+    n: [usize; 3],
+    origin: DVec3,
+    size: DVec3,
+    head: Vec<u32>,
     next: Vec<u32>,
     prev: Vec<u32>,
 }
@@ -39,20 +64,41 @@ impl Grid {
             ext.y / n[1] as f64,
             ext.z / n[2] as f64,
         );
-        Grid {
+        Grid::empty(
             n,
-            origin: lo,
+            lo,
             size,
-            head: memory::filled(n[0] * n[1] * n[2], NONE),
-            next: memory::filled(n_particles, NONE),
-            prev: memory::filled(n_particles, NONE),
-        }
+            memory::filled(n_particles, NONE),
+            memory::filled(n_particles, NONE),
+        )
     }
 
-    /// Move the arrays to buffers advised for huge pages (after deserialising a checkpoint).
-    pub fn advise_huge_pages(&mut self) {
-        for v in [&mut self.head, &mut self.next, &mut self.prev] {
-            *v = memory::copied(v);
+    /// A grid of `n` cells with no particle in any cell, and the given lists.
+    fn empty(n: [usize; 3], origin: DVec3, size: DVec3, next: Vec<u32>, prev: Vec<u32>) -> Grid {
+        let pad = n.map(|k| usize::from(k > 1));
+        let m = [0, 1, 2].map(|a| n[a] + 2 * pad[a]);
+        let mut offsets = [0isize; 27];
+        let mut n_offsets = 0;
+        let span = |a: usize| -(pad[a] as isize)..=pad[a] as isize;
+        for dz in span(2) {
+            for dy in span(1) {
+                for dx in span(0) {
+                    offsets[n_offsets] = (dz * m[1] as isize + dy) * m[0] as isize + dx;
+                    n_offsets += 1;
+                }
+            }
+        }
+        Grid {
+            n,
+            origin,
+            size,
+            head: memory::filled(m[0] * m[1] * m[2], NONE),
+            next,
+            prev,
+            pad,
+            m,
+            offsets,
+            n_offsets,
         }
     }
 
@@ -82,8 +128,11 @@ impl Grid {
         (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < self.n[a])
     }
 
+    /// Index in `head` of cell `c` (which must be in the grid).
+    #[inline]
     fn flat(&self, c: [i32; 3]) -> usize {
-        (c[2] as usize * self.n[1] + c[1] as usize) * self.n[0] + c[0] as usize
+        let p = |a: usize| c[a] as usize + self.pad[a];
+        (p(2) * self.m[1] + p(1)) * self.m[0] + p(0)
     }
 
     /// Put particle `i` first in cell `c`.
@@ -122,26 +171,72 @@ impl Grid {
         (lo, lo + self.size[axis])
     }
 
-    /// Calls `f` for every particle in the 3x3x3 block around `c` (fewer on single-cell axes).
+    /// Calls `f` for every particle in the 3x3x3 block around cell `c` (fewer on single-cell
+    /// axes), in z, y, x order of the cells and list order within a cell.
     #[inline]
     pub fn for_neighbours(&self, c: [i32; 3], mut f: impl FnMut(u32)) {
-        let range = |a: usize| {
-            let lo = (c[a] - 1).max(0);
-            let hi = (c[a] + 1).min(self.n[a] as i32 - 1);
-            lo..=hi
-        };
-        for z in range(2) {
-            for y in range(1) {
-                let row = (z as usize * self.n[1] + y as usize) * self.n[0];
-                for x in range(0) {
-                    let mut j = self.head[row + x as usize];
-                    while j != NONE {
-                        f(j);
-                        j = self.next[j as usize];
-                    }
-                }
+        let k = self.flat(c) as isize;
+        for &o in &self.offsets[..self.n_offsets] {
+            let mut j = self.head[(k + o) as usize];
+            while j != NONE {
+                f(j);
+                j = self.next[j as usize];
             }
         }
+    }
+
+    /// The unpadded index of each padded cell that is inside the grid, in order.
+    fn inner_cells(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n[2]).flat_map(move |z| {
+            (0..self.n[1]).flat_map(move |y| {
+                (0..self.n[0]).map(move |x| self.flat([x as i32, y as i32, z as i32]))
+            })
+        })
+    }
+}
+
+impl From<Grid> for GridRepr {
+    fn from(g: Grid) -> GridRepr {
+        let head = g.inner_cells().map(|k| g.head[k]).collect();
+        GridRepr {
+            n: g.n,
+            origin: g.origin,
+            size: g.size,
+            head,
+            next: g.next,
+            prev: g.prev,
+        }
+    }
+}
+
+impl TryFrom<GridRepr> for Grid {
+    type Error = String;
+
+    /// Checks the sizes, so that a damaged checkpoint is an error, never an index panic; the
+    /// arrays go to buffers advised for huge pages.
+    fn try_from(r: GridRepr) -> Result<Grid, String> {
+        let cells = r.n.iter().try_fold(1usize, |acc, &k| acc.checked_mul(k));
+        let particles = r.next.len();
+        let in_range = |v: &[u32]| v.iter().all(|&j| j == NONE || (j as usize) < particles);
+        if cells != Some(r.head.len())
+            || r.n.contains(&0)
+            || r.prev.len() != particles
+            || !(in_range(&r.head) && in_range(&r.next) && in_range(&r.prev))
+        {
+            return Err("inconsistent cell grid".into());
+        }
+        let mut g = Grid::empty(
+            r.n,
+            r.origin,
+            r.size,
+            memory::copied(&r.next),
+            memory::copied(&r.prev),
+        );
+        let cells: Vec<usize> = g.inner_cells().collect();
+        for (k, h) in cells.into_iter().zip(r.head) {
+            g.head[k] = h;
+        }
+        Ok(g)
     }
 }
 
@@ -168,5 +263,66 @@ mod tests {
         assert!(seen.is_empty());
         assert!(g.cell_of(DVec3::new(-0.1, 0.5, 2.0)).is_none());
         assert_eq!(g.cell_of(DVec3::new(48.0, 1.1, 10.0)), Some([46, 0, 8]));
+    }
+
+    /// The neighbourhood through the padded offsets against the clamped 3x3x3 loops it
+    /// replaced, for every cell of 3D, 2D and 1D grids with particles in random cells, and the
+    /// checkpoint layout round trip.
+    #[test]
+    fn neighbours_match_clamped_loops_and_survive_a_round_trip() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        for ext in [
+            DVec3::new(5.0, 4.0, 3.0),
+            DVec3::new(6.0, 1.1, 4.0),
+            DVec3::new(1.5, 1.1, 7.0),
+        ] {
+            let mut g = Grid::new(DVec3::ZERO, ext, 1.0, 40);
+            let mut cell = Vec::new();
+            for i in 0..40u32 {
+                let r = DVec3::new(
+                    rng.random_range(0.0..ext.x),
+                    rng.random_range(0.0..ext.y),
+                    rng.random_range(0.0..ext.z),
+                );
+                let c = g.cell_of(r).unwrap();
+                g.insert(i, c);
+                cell.push(c);
+            }
+            let g: Grid = serde_json::from_str(&serde_json::to_string(&g).unwrap()).unwrap();
+            for z in 0..g.n[2] as i32 {
+                for y in 0..g.n[1] as i32 {
+                    for x in 0..g.n[0] as i32 {
+                        let mut fast = Vec::new();
+                        g.for_neighbours([x, y, z], |j| fast.push(j));
+                        let mut slow = Vec::new();
+                        let range =
+                            |c: i32, a: usize| (c - 1).max(0)..=(c + 1).min(g.n[a] as i32 - 1);
+                        for cz in range(z, 2) {
+                            for cy in range(y, 1) {
+                                for cx in range(x, 0) {
+                                    let mut members: Vec<u32> = (0..40u32)
+                                        .rev()
+                                        .filter(|&i| cell[i as usize] == [cx, cy, cz])
+                                        .collect();
+                                    slow.append(&mut members);
+                                }
+                            }
+                        }
+                        assert_eq!(fast, slow, "cell {x} {y} {z} of {ext}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn damaged_checkpoint_grids_are_errors() {
+        let g = Grid::new(DVec3::ZERO, DVec3::new(4.0, 1.1, 3.0), 1.0, 2);
+        let mut v = serde_json::to_value(&g).unwrap();
+        v["head"][0] = serde_json::json!(7);
+        assert!(serde_json::from_value::<Grid>(v.clone()).is_err());
+        v["head"] = serde_json::json!([]);
+        assert!(serde_json::from_value::<Grid>(v).is_err());
     }
 }

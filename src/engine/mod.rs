@@ -304,9 +304,6 @@ impl Simulation {
         }
         let mut s = saved.state;
         s.particles = memory::copied(&s.particles);
-        if let Some(g) = &mut s.grid {
-            g.advise_huge_pages();
-        }
         let queue =
             EventQueue::from_parts(n, world.event_queue.calendar(n), saved.events, saved.seq);
         Ok(Simulation {
