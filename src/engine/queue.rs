@@ -62,7 +62,9 @@ impl Event {
     fn before(&self, other: &Event) -> bool {
         // Times are never NaN (predictions are finite or absent), so plain comparisons order
         // them as `total_cmp` does, at a fraction of its cost.
-        self.time < other.time || (self.time == other.time && self.seq < other.seq)
+        // Non-short-circuit operators: no branch to mispredict (the heap's comparisons are
+        // coin flips).
+        (self.time < other.time) | ((self.time == other.time) & (self.seq < other.seq))
     }
 }
 
@@ -429,18 +431,20 @@ impl EventQueue {
         self.pos[key.i as usize] = k as u32;
     }
 
+    /// Move the key at `k` down to its place. (Floyd's bottom-up variant, one comparison per
+    /// level down to a leaf and then back up, was 4 % slower at N = 130.)
     fn sift_down(&mut self, mut k: usize) {
         let n = self.heap.len();
         let key = self.heap[k];
         loop {
             let l = 2 * k + 1;
-            if l >= n {
-                break;
-            }
-            let c = if l + 1 < n && self.heap[l + 1].before(&self.heap[l]) {
-                l + 1
-            } else {
+            // The earlier child, chosen without a branch where both exist.
+            let c = if l + 1 < n {
+                l + usize::from(self.heap[l + 1].before(&self.heap[l]))
+            } else if l < n {
                 l
+            } else {
+                break;
             };
             if self.heap[c].before(&key) {
                 self.heap[k] = self.heap[c];
