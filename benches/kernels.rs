@@ -153,7 +153,7 @@ fn queue(c: &mut Criterion) {
         let mut r = rng();
         let mut q = EventQueue::with_particles(n);
         for i in 0..n {
-            q.push(r.random_range(0.0..1.0), i as u32, 0, EventKind::Recheck);
+            q.push(r.random_range(0.0..1.0), i as u32, EventKind::Recheck);
         }
         // Gaps drawn up front: the bench times the queue, not the generator.
         let gaps: Vec<f64> = (0..BATCH)
@@ -166,7 +166,7 @@ fn queue(c: &mut Criterion) {
                 |q| {
                     for &gap in &gaps {
                         if let Some(ev) = q.first() {
-                            q.push(ev.time + gap, ev.i, 0, EventKind::Recheck);
+                            q.push(ev.time + gap, ev.i, EventKind::Recheck);
                         }
                     }
                 },

@@ -7,9 +7,10 @@
 //!
 //! Scheduling: each particle has exactly one pending event in the queue, the earliest of its next
 //! wall contact (cached until its trajectory changes), its next cell crossing and its pair
-//! contacts with balls in the neighbouring cells. An event is valid while the particle's
-//! prediction epoch and, for pairs, the partner's collision count are unchanged. When a partner
-//! has collided meanwhile the particle is simply predicted again.
+//! contacts with balls in the neighbouring cells. Predicting a particle replaces its queued
+//! event, so the queued one is always its latest; a pair event is valid while the partner's
+//! collision count is unchanged. When a partner has collided meanwhile the particle is simply
+//! predicted again.
 
 pub mod grid;
 mod memory;
@@ -33,7 +34,7 @@ pub use world::{CollisionKind, Container, WallId, Walls, World};
 /// A particle's stored state; position and velocity are those at its own time `t`.
 ///
 /// Laid out for the pair search: what it reads of every neighbour (position, velocity, own
-/// time, collision count) and the prediction epoch fill the first 64 bytes, one cache line.
+/// time, collision count) fills the first 64 bytes, one cache line.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[repr(C, align(64))]
 pub struct Particle {
@@ -43,7 +44,6 @@ pub struct Particle {
     pub t: f64,
     /// Collision count, for event invalidation.
     pub count: u32,
-    epoch: u32,
     /// Angular velocity.
     pub w: DVec3,
     /// Time of its last collision of any kind (TC model).
@@ -222,7 +222,6 @@ impl Simulation {
             t: 0.0,
             t_coll: NEVER,
             count: 0,
-            epoch: 0,
             cell: [0; 3],
             touching: None,
             own: None,
@@ -642,10 +641,8 @@ impl Simulation {
                 });
             }
         }
-        let q = &mut self.s.particles[i];
-        q.epoch = q.epoch.wrapping_add(1);
         match best {
-            Some(kind) => self.queue.push(best_t, i as u32, q.epoch, kind),
+            Some(kind) => self.queue.push(best_t, i as u32, kind),
             None => self.queue.remove(i as u32),
         }
     }
@@ -704,13 +701,6 @@ impl Simulation {
             }
             let i = ev.i as usize;
             self.prefetch_next();
-            if self.s.particles[i].epoch != ev.epoch {
-                // Cannot happen (a particle's slot holds its latest prediction); predicting
-                // again keeps the queue consistent if it ever did.
-                debug_assert!(false, "stale event of particle {i}");
-                self.predict(i);
-                continue;
-            }
             debug_assert!(
                 ev.time >= self.s.now - 1e-9,
                 "event in the past: {} < {}",

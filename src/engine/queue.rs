@@ -32,15 +32,18 @@ pub enum EventKind {
     },
 }
 
-/// The predicted event of particle `i`, made at its prediction epoch `epoch`.
+/// The predicted event of particle `i`: 32 bytes, two to a cache line. (There is no
+/// prediction epoch: a particle's one queued event is always its latest prediction.)
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Event {
     pub time: f64,
     pub seq: u64,
     pub i: u32,
-    pub epoch: u32,
     pub kind: EventKind,
 }
+
+// The heap moves whole events; keep them at 32 bytes (40 with the old epoch field cost 3 %).
+const _: () = assert!(std::mem::size_of::<Event>() == 32);
 
 const NOWHERE: u32 = u32::MAX;
 
@@ -142,7 +145,6 @@ impl Node {
             time: 0.0,
             seq: 0,
             i: 0,
-            epoch: 0,
             kind: EventKind::Recheck,
         },
         next: NOWHERE,
@@ -208,13 +210,12 @@ impl EventQueue {
     }
 
     /// Set particle `i`'s event (replacing the one it had).
-    pub fn push(&mut self, time: f64, i: u32, epoch: u32, kind: EventKind) {
+    pub fn push(&mut self, time: f64, i: u32, kind: EventKind) {
         self.seq += 1;
         let ev = Event {
             time,
             seq: self.seq,
             i,
-            epoch,
             kind,
         };
         let iu = i as usize;
@@ -570,13 +571,13 @@ mod tests {
     #[test]
     fn pops_in_time_then_insertion_order_and_replaces() {
         let mut q = EventQueue::with_particles(4);
-        q.push(2.0, 0, 0, EventKind::Wall(WallId::Bottom));
-        q.push(1.0, 1, 0, EventKind::Wall(WallId::Bottom));
-        q.push(1.0, 2, 0, EventKind::Wall(WallId::Bottom));
-        q.push(5.0, 3, 0, EventKind::Wall(WallId::Bottom));
+        q.push(2.0, 0, EventKind::Wall(WallId::Bottom));
+        q.push(1.0, 1, EventKind::Wall(WallId::Bottom));
+        q.push(1.0, 2, EventKind::Wall(WallId::Bottom));
+        q.push(5.0, 3, EventKind::Wall(WallId::Bottom));
         // Particle 3 predicted again, earlier; particle 1 later.
-        q.push(0.5, 3, 1, EventKind::Wall(WallId::Lid));
-        q.push(3.0, 1, 1, EventKind::Wall(WallId::Lid));
+        q.push(0.5, 3, EventKind::Wall(WallId::Lid));
+        q.push(3.0, 1, EventKind::Wall(WallId::Lid));
         assert_eq!(q.len(), 4);
         q.shift(0.25);
         let order: Vec<(u32, f64)> = std::iter::from_fn(|| q.pop())
@@ -633,7 +634,7 @@ mod tests {
                 0 | 1 => {
                     // Coarse times so that ties occur.
                     let t = (rng.random_range(0..100) as f64) * scale;
-                    q.push(t, i as u32, 0, EventKind::Recheck);
+                    q.push(t, i as u32, EventKind::Recheck);
                     seq += 1;
                     reference[i] = Some((t, seq));
                 }
@@ -652,7 +653,7 @@ mod tests {
                     );
                     if let Some((t0, _, k)) = want {
                         let t = t0 + (rng.random_range(0..40) as f64) * scale;
-                        q.push(t, k as u32, 0, EventKind::Recheck);
+                        q.push(t, k as u32, EventKind::Recheck);
                         seq += 1;
                         reference[k] = Some((t, seq));
                     }
