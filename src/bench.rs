@@ -192,6 +192,22 @@ fn timed_recording(
     Ok((started.elapsed().as_secs_f64(), summary))
 }
 
+/// Rounds of the scaling rows.
+const SCALING_ROUNDS: usize = 3;
+
+/// The run with the median rate of `runs` (the lower middle one for an even count), with the
+/// given cost ratio and the number of rounds in its settings.
+fn median_row(runs: &[BenchRow], cost_ratio: f64) -> BenchRow {
+    let mut sorted: Vec<&BenchRow> = runs.iter().collect();
+    sorted.sort_by(|a, b| a.collisions_per_s.total_cmp(&b.collisions_per_s));
+    let mut row = sorted[(sorted.len() - 1) / 2].clone();
+    row.cost_ratio = Some(cost_ratio);
+    if runs.len() > 1 {
+        row.settings = format!("{}; median of {} rounds", row.settings, runs.len());
+    }
+    row
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -340,26 +356,35 @@ pub fn bench(
     // fixed cost that a shorter run would overweight.
     push(recording_row(20.0 * scale.sqrt(), 5)?, &mut rows);
     // Scaling: same density and drive, wider box; about 2e6 collisions (1e6 for N = 6e4) after
-    // a warm-up of 25 cycles from the starting lattice, timed the same way at every N.
+    // a warm-up of 25 cycles from the starting lattice, timed the same way at every N. The sizes
+    // take turns over three rounds, and each ratio is the median of the ratios within a round:
+    // one pair of runs swung by 30 % with the load of a shared machine.
     let warmup = 0.5 * scale;
-    let mut base = None;
-    for n in [130usize, 1300, 10_000, 60_000] {
-        let width = (48.0 * n as f64 / 130.0).round();
-        let sets = vec![format!("n={n}"), format!("box_width={width}")];
-        let target = if n == 60_000 { 1e6 } else { 2e6 };
-        // The monolayer makes ~195 collisions per ball per simulated second.
-        let measure_s = (target * scale / (195.0 * n as f64)).max(0.04);
-        let mut r = md_row(
-            &format!("monolayer N={n}"),
-            "monolayer",
-            &sets,
-            warmup + measure_s,
-            warmup,
-            false,
-        )?;
-        let b = *base.get_or_insert(r.collisions_per_s);
-        r.cost_ratio = Some(b / r.collisions_per_s);
-        push(r, &mut rows);
+    let sizes = [130usize, 1300, 10_000, 60_000];
+    let rounds = if quick { 1 } else { SCALING_ROUNDS };
+    let mut runs: Vec<Vec<BenchRow>> = vec![Vec::new(); sizes.len()];
+    for _ in 0..rounds {
+        for (k, &n) in sizes.iter().enumerate() {
+            let width = (48.0 * n as f64 / 130.0).round();
+            let sets = vec![format!("n={n}"), format!("box_width={width}")];
+            let target = if n == 60_000 { 1e6 } else { 2e6 };
+            // The monolayer makes ~195 collisions per ball per simulated second.
+            let measure_s = (target * scale / (195.0 * n as f64)).max(0.04);
+            runs[k].push(md_row(
+                &format!("monolayer N={n}"),
+                "monolayer",
+                &sets,
+                warmup + measure_s,
+                warmup,
+                false,
+            )?);
+        }
+    }
+    for k in 0..sizes.len() {
+        let ratios = (0..rounds)
+            .map(|r| runs[0][r].collisions_per_s / runs[k][r].collisions_per_s)
+            .collect();
+        push(median_row(&runs[k], median(ratios)), &mut rows);
     }
     // The map model.
     let iterations = if quick { 100_000_000 } else { 1_000_000_000 };
