@@ -119,3 +119,19 @@ fn other_formats_are_named() {
     assert!(Checkpoint::read(&path).is_ok());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A saved engine state whose particle array does not fit its cell grid (a damaged or edited
+/// checkpoint) is refused with an error instead of indexing past the particles later.
+#[test]
+fn engine_state_with_a_grid_for_other_particles_is_refused() {
+    let s = setup("monolayer", &[]);
+    let sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut v = serde_json::to_value(sim.save_state()).unwrap();
+    let particles = v["state"]["particles"].as_array_mut().unwrap();
+    particles.pop();
+    let saved = serde_json::from_value(v).unwrap();
+    assert!(Simulation::restore(s.world.clone(), saved).is_err());
+    // The unedited state restores.
+    let saved = serde_json::from_value(serde_json::to_value(sim.save_state()).unwrap()).unwrap();
+    assert!(Simulation::restore(s.world, saved).is_ok());
+}

@@ -165,6 +165,11 @@ impl Grid {
         self.prev[iu] = NONE;
     }
 
+    /// Particles the grid has lists for.
+    pub fn particles(&self) -> usize {
+        self.next.len()
+    }
+
     /// Lower and upper boundary of cell `c` along `axis`.
     pub fn bounds(&self, c: [i32; 3], axis: usize) -> (f64, f64) {
         let lo = self.origin[axis] + c[axis] as f64 * self.size[axis];
@@ -185,7 +190,7 @@ impl Grid {
         }
     }
 
-    /// The unpadded index of each padded cell that is inside the grid, in order.
+    /// Where each cell of the grid sits in `head`, in the unpadded order checkpoints use.
     fn inner_cells(&self) -> impl Iterator<Item = usize> + '_ {
         (0..self.n[2]).flat_map(move |z| {
             (0..self.n[1]).flat_map(move |y| {

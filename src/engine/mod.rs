@@ -296,7 +296,8 @@ impl Simulation {
     pub fn restore(world: World, saved: EngineState) -> Result<Simulation, SimError> {
         let osc = oscillator(&world);
         let n = saved.state.particles.len();
-        if n == 0 || saved.state.grid.is_some() != (world.pairs && n > 1) {
+        let grid_fits = saved.state.grid.as_ref().is_none_or(|g| g.particles() == n);
+        if n == 0 || saved.state.grid.is_some() != (world.pairs && n > 1) || !grid_fits {
             return Err(SimError::InitialState(
                 "the checkpoint does not match the scene".into(),
             ));
