@@ -159,6 +159,12 @@ impl Calendar {
         (t * self.inv_w).floor() as i64
     }
 
+    /// Buckets in the ring.
+    #[inline]
+    fn ring(&self) -> i64 {
+        self.mask as i64 + 1
+    }
+
     #[inline]
     fn overflow_list(&self) -> u32 {
         (self.mask + 1) as u32
@@ -248,16 +254,7 @@ impl EventQueue {
 
     /// Set an event that is not due in the calendar's current bucket.
     fn push_later(&mut self, ev: Event) {
-        let iu = ev.i as usize;
-        match self.pos[iu] {
-            NOWHERE => {}
-            IN_LIST => {
-                self.unlink(iu);
-            }
-            k => {
-                self.take(k as usize);
-            }
-        }
+        self.remove(ev.i);
         self.link(ev);
     }
 
@@ -271,7 +268,7 @@ impl EventQueue {
         let c = &mut self.cal;
         let iu = ev.i as usize;
         let b = c.bucket(ev.time);
-        let list = if b < c.cur + (c.mask as i64 + 1) {
+        let list = if b < c.cur + c.ring() {
             (b as usize & c.mask) as u32
         } else {
             c.overflow += 1;
@@ -306,7 +303,7 @@ impl EventQueue {
         if n != NOWHERE {
             c.nodes[n as usize].prev = p;
         }
-        if list == c.mask + 1 {
+        if list == c.overflow_list() as usize {
             c.overflow -= 1;
         }
         c.listed -= 1;
@@ -318,10 +315,10 @@ impl EventQueue {
     /// now less than a ring ahead go to their buckets; then the bucket's events go to the heap.
     /// When only overflow events are left, jump to the earliest.
     fn advance(&mut self) {
-        let ring = self.cal.mask as i64 + 1;
+        let ring = self.cal.ring();
         if self.cal.overflow == self.cal.listed {
             let mut earliest = i64::MAX;
-            let mut j = self.cal.heads[self.cal.mask + 1];
+            let mut j = self.cal.heads[self.cal.overflow_list() as usize];
             while j != NOWHERE {
                 let ju = j as usize;
                 earliest = earliest.min(self.cal.bucket(self.cal.nodes[ju].event.time));
@@ -346,8 +343,8 @@ impl EventQueue {
 
     /// Relink the overflow events that are now less than a ring ahead (or due).
     fn rescan_overflow(&mut self) {
-        let ring = self.cal.mask as i64 + 1;
-        let mut j = self.cal.heads[self.cal.mask + 1];
+        let ring = self.cal.ring();
+        let mut j = self.cal.heads[self.cal.overflow_list() as usize];
         while j != NOWHERE {
             let ju = j as usize;
             let after = self.cal.nodes[ju].next;
