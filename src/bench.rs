@@ -370,21 +370,25 @@ pub fn bench(
             let target = if n == 60_000 { 1e6 } else { 2e6 };
             // The monolayer makes ~195 collisions per ball per simulated second.
             let measure_s = (target * scale / (195.0 * n as f64)).max(0.04);
-            runs[k].push(md_row(
-                &format!("monolayer N={n}"),
-                "monolayer",
-                &sets,
-                warmup + measure_s,
-                warmup,
-                false,
-            )?);
+            // Each run is reported as it ends (the rounds take about 40 s).
+            push(
+                md_row(
+                    &format!("monolayer N={n}"),
+                    "monolayer",
+                    &sets,
+                    warmup + measure_s,
+                    warmup,
+                    false,
+                )?,
+                &mut runs[k],
+            );
         }
     }
     for k in 0..sizes.len() {
         let ratios = (0..rounds)
             .map(|r| runs[0][r].collisions_per_s / runs[k][r].collisions_per_s)
             .collect();
-        push(median_row(&runs[k], median(ratios)), &mut rows);
+        rows.push(median_row(&runs[k], median(ratios)));
     }
     // The map model.
     let iterations = if quick { 100_000_000 } else { 1_000_000_000 };
