@@ -36,6 +36,10 @@ pub enum WallSlip {
     Static,
 }
 
+fn enabled() -> bool {
+    true
+}
+
 /// Every parameter of a scene. SI units unless stated; box sizes in diameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -82,6 +86,9 @@ pub struct Params {
     pub plate_root_tol: f64,
     pub position_correction: bool,
     pub plate_prefilter: bool,
+    /// Defaults to on when absent, as it was before the key existed (checkpoints and
+    /// summaries written then), like `event_queue` below.
+    #[serde(default = "enabled")]
     pub plate_band_entry: bool,
     pub cell_factor: f64,
     #[serde(default)]
@@ -764,6 +771,23 @@ impl Units {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Parameters written before `plate_band_entry` and `event_queue` existed (in checkpoints
+    /// and summaries) read back with the behaviour they ran with: band entry on, queue `auto`.
+    #[test]
+    fn keys_added_later_default_to_the_old_behaviour() {
+        let mut t = toml::Table::try_from(Params {
+            plate_band_entry: false,
+            event_queue: QueueKind::Heap,
+            ..Params::paper()
+        })
+        .unwrap();
+        t.remove("plate_band_entry").unwrap();
+        t.remove("event_queue").unwrap();
+        let p: Params = t.try_into().unwrap();
+        assert!(p.plate_band_entry);
+        assert_eq!(p.event_queue, QueueKind::Auto);
+    }
 
     #[test]
     fn every_key_is_documented_and_round_trips() {
