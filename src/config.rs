@@ -91,6 +91,10 @@ pub struct Params {
     #[serde(default = "enabled")]
     pub plate_band_entry: bool,
     pub cell_factor: f64,
+    /// Defaults to off when absent: checkpoints and summaries written before the key existed
+    /// searched the whole neighbourhood at every crossing, and resume that way.
+    #[serde(default)]
+    pub crossing_new_cells: bool,
     #[serde(default)]
     pub event_queue: QueueKind,
     pub band_lo: f64,
@@ -310,6 +314,13 @@ pub const KEYS: &[KeyDoc] = &[
         doc: "minimum cell size of the neighbour grid",
     },
     KeyDoc {
+        key: "crossing_new_cells",
+        unit: "",
+        doc: "after a cell crossing, search only the cells it made adjacent and keep the \
+              earliest contact found before with the rest (false: search the whole \
+              neighbourhood again; the same collisions to round-off)",
+    },
+    KeyDoc {
         key: "event_queue",
         unit: "",
         doc: "`auto`: a calendar queue over a binary heap from 4096 particles on, the heap \
@@ -435,6 +446,7 @@ impl Params {
             plate_prefilter: true,
             plate_band_entry: true,
             cell_factor: 1.0,
+            crossing_new_cells: true,
             event_queue: QueueKind::Auto,
             band_lo: 11.0,
             band_hi: 12.0,

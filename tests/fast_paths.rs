@@ -173,3 +173,33 @@ fn band_entry_matches_searching_every_time() {
         assert_close_prefix(scene, &fast, &slow, count);
     }
 }
+
+/// After a cell crossing only the cells it made adjacent are searched, and the earliest contact
+/// with the rest of the neighbourhood comes from the last search (`crossing_new_cells`),
+/// against searching the whole neighbourhood at every crossing: the same collisions to
+/// round-off (pair times are computed at different moments), on the monolayer's 2-D grid and
+/// on a 3-D grid (the cooling gas, nine new cells per crossing). The runs must not be bitwise
+/// equal, or the fast path was never taken.
+#[test]
+fn crossing_search_of_new_cells_matches_full_search() {
+    let cases: [(&str, &[&str], f64, usize); 3] = [
+        ("monolayer", &[], 1.0, 400),
+        ("monolayer", &["tilt_deg=20", "n=200"], 1.0, 400),
+        ("cooling", &["n=400", "packing_fraction=0.2"], 2.0, 400),
+    ];
+    for (name, sets, seconds, count) in cases {
+        let with = |flag: &str| {
+            let mut v: Vec<&str> = sets.to_vec();
+            v.push(flag);
+            collisions(name, &v, seconds)
+        };
+        let fast = with("crossing_new_cells=true");
+        let slow = with("crossing_new_cells=false");
+        assert_close_prefix(name, &fast, &slow, count);
+        assert!(fast != slow, "{name} {sets:?}: bitwise equal runs");
+        eprintln!(
+            "{name} {sets:?}: first {count} of {} collisions agree",
+            slow.len()
+        );
+    }
+}

@@ -38,6 +38,11 @@ pub struct Grid {
     /// z, y, x order.
     offsets: [isize; 27],
     n_offsets: usize,
+    /// For a crossing along axis `a` in direction `d`, `entered[2 * a + (d > 0)]`: the offsets
+    /// of the cells that the crossing made adjacent (the face of the new neighbourhood on the
+    /// side it moved to), in the same z, y, x order; `n_entered` of them.
+    entered: [[isize; 9]; 6],
+    n_entered: usize,
 }
 
 /// A grid as checkpoints store it: heads without the padding.
@@ -79,15 +84,28 @@ impl Grid {
         let m = [0, 1, 2].map(|a| n[a] + 2 * pad[a]);
         let mut offsets = [0isize; 27];
         let mut n_offsets = 0;
+        let mut entered = [[0isize; 9]; 6];
+        let mut filled = [0usize; 6];
         let span = |a: usize| -(pad[a] as isize)..=pad[a] as isize;
         for dz in span(2) {
             for dy in span(1) {
                 for dx in span(0) {
-                    offsets[n_offsets] = (dz * m[1] as isize + dy) * m[0] as isize + dx;
+                    let o = (dz * m[1] as isize + dy) * m[0] as isize + dx;
+                    offsets[n_offsets] = o;
                     n_offsets += 1;
+                    for (a, d) in [dx, dy, dz].into_iter().enumerate() {
+                        if d != 0 {
+                            let face = 2 * a + usize::from(d > 0);
+                            entered[face][filled[face]] = o;
+                            filled[face] += 1;
+                        }
+                    }
                 }
             }
         }
+        // Every face of the 3x3x3 block has the same number of cells (9, or 3 with one
+        // single-cell axis, 1 with two); faces on single-cell axes stay empty and are never used.
+        let n_entered = filled.into_iter().max().unwrap_or(0);
         Grid {
             n,
             origin,
@@ -99,6 +117,8 @@ impl Grid {
             m,
             offsets,
             n_offsets,
+            entered,
+            n_entered,
         }
     }
 
@@ -182,6 +202,23 @@ impl Grid {
     pub fn for_neighbours(&self, c: [i32; 3], mut f: impl FnMut(u32)) {
         let k = self.flat(c) as isize;
         for &o in &self.offsets[..self.n_offsets] {
+            let mut j = self.head[(k + o) as usize];
+            while j != NONE {
+                f(j);
+                j = self.next[j as usize];
+            }
+        }
+    }
+
+    /// Calls `f` for every particle in the cells that a crossing along `axis` in direction
+    /// `dir` (+1 or -1) into cell `c` made adjacent: those of the 3x3x3 block around `c` (fewer
+    /// on single-cell axes) one step further along `dir`, in the order of [`Self::for_neighbours`].
+    /// `axis` must have more than one cell (no crossings happen along the others).
+    #[inline]
+    pub fn for_entered(&self, c: [i32; 3], axis: usize, dir: i8, mut f: impl FnMut(u32)) {
+        debug_assert!(self.n[axis] > 1, "no crossings along a single-cell axis");
+        let k = self.flat(c) as isize;
+        for &o in &self.entered[2 * axis + usize::from(dir > 0)][..self.n_entered] {
             let mut j = self.head[(k + o) as usize];
             while j != NONE {
                 f(j);
@@ -315,6 +352,24 @@ mod tests {
                             }
                         }
                         assert_eq!(fast, slow, "cell {x} {y} {z} of {ext}");
+                        // A crossing into this cell from each side: the cells it made adjacent
+                        // hold exactly the new neighbours, in neighbourhood order.
+                        for axis in (0..3).filter(|&a| g.n[a] > 1) {
+                            for dir in [-1i8, 1] {
+                                let mut from = [x, y, z];
+                                from[axis] -= i32::from(dir);
+                                if !g.contains(from) {
+                                    continue;
+                                }
+                                let mut old = Vec::new();
+                                g.for_neighbours(from, |j| old.push(j));
+                                let new: Vec<u32> =
+                                    fast.iter().copied().filter(|j| !old.contains(j)).collect();
+                                let mut entered = Vec::new();
+                                g.for_entered([x, y, z], axis, dir, |j| entered.push(j));
+                                assert_eq!(entered, new, "into {x} {y} {z} along {axis} {dir}");
+                            }
+                        }
                     }
                 }
             }

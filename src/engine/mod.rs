@@ -10,7 +10,9 @@
 //! contacts with balls in the neighbouring cells. Predicting a particle replaces its queued
 //! event, so the queued one is always its latest; a pair event is valid while the partner's
 //! collision count is unchanged. When a partner has collided meanwhile the particle is simply
-//! predicted again.
+//! predicted again. A cell crossing leaves the trajectory as it was, so after one only the
+//! newly adjacent cells are searched; the earliest contact with the others is the one the last
+//! search found (kept per particle), valid while its partner's count is unchanged.
 
 pub mod grid;
 mod memory;
@@ -64,7 +66,66 @@ pub struct Particle {
     cross: Option<(f64, u8, i8)>,
     /// Events since the last run-away check.
     recent: u32,
+    /// The earliest pair contact its last neighbour search found, for the next cell crossing.
+    /// Absent in checkpoints written before it existed: unknown, so the whole neighbourhood
+    /// is searched again.
+    #[serde(default)]
+    pair: PairCache,
 }
+
+/// The earliest pair contact found by a particle's last neighbour search: clock time, partner,
+/// and the partner's collision count then. A cell crossing does not change the particle's
+/// trajectory, so after one only the newly adjacent cells need a search: contacts with the
+/// rest of the neighbourhood are what the last search found, and its earliest is kept here. A
+/// partner that has collided since makes the cache useless (its next-earliest contact is not
+/// kept), and the whole neighbourhood is searched again. Stored in 16 bytes with the partner
+/// index as the tag, so that the particle record stays three cache lines; the time stays
+/// finite for JSON checkpoints.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct PairCache {
+    t: f64,
+    j: u32,
+    count: u32,
+}
+
+impl PairCache {
+    /// Partner index of an unknown cache (a new particle, or an old checkpoint).
+    const UNKNOWN: u32 = u32::MAX;
+    /// Partner index when the search found no contact.
+    const NO_CONTACT: u32 = u32::MAX - 1;
+
+    fn of(found: Option<(f64, u32, u32)>) -> PairCache {
+        match found {
+            Some((t, j, count)) => PairCache { t, j, count },
+            None => PairCache {
+                t: 0.0,
+                j: Self::NO_CONTACT,
+                count: 0,
+            },
+        }
+    }
+
+    /// `None` if unknown, else the contact found (if any).
+    fn get(self) -> Option<Option<(f64, u32, u32)>> {
+        match self.j {
+            Self::UNKNOWN => None,
+            Self::NO_CONTACT => Some(None),
+            j => Some(Some((self.t, j, self.count))),
+        }
+    }
+}
+
+impl Default for PairCache {
+    fn default() -> PairCache {
+        PairCache {
+            t: 0.0,
+            j: Self::UNKNOWN,
+            count: 0,
+        }
+    }
+}
+
+const _: () = assert!(std::mem::size_of::<Particle>() == 192);
 
 /// A copy of one particle's state at a common time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -228,6 +289,7 @@ impl Simulation {
             plate_bound: None,
             cross: None,
             recent: 0,
+            pair: PairCache::default(),
         }));
         let grid = if world.pairs && initial.len() > 1 {
             let lo = DVec3::new(0.0, 0.0, -c.amp);
@@ -596,6 +658,14 @@ impl Simulation {
     /// Push particle `i`'s earliest event (pairs in the neighbourhood, wall, cell crossing).
     /// Ties go to the wall, then the cell crossing, then the first pair found.
     fn predict(&mut self, i: usize) {
+        self.predict_after(i, None);
+    }
+
+    /// [`Self::predict`], after particle `i` crossed into its cell along `entered` (axis,
+    /// direction) without changing its trajectory: with `crossing_new_cells`, only the cells
+    /// the crossing made adjacent are searched, and the earliest contact with the others is
+    /// the cached one (if its partner has not collided since; else all are searched).
+    fn predict_after(&mut self, i: usize, entered: Option<(usize, i8)>) {
         let p = self.s.particles[i];
         let mut best_t = f64::INFINITY;
         let mut best = None;
@@ -604,26 +674,43 @@ impl Simulation {
             best = Some(EventKind::Cell { axis, dir });
         }
         if let Some(grid) = &self.s.grid {
+            let particles = &self.s.particles;
+            let cached = entered
+                .filter(|_| self.world.crossing_new_cells)
+                .and_then(|_| p.pair.get())
+                .filter(|c| {
+                    c.is_none_or(|(_, j, count)| {
+                        particles.get(j as usize).is_some_and(|q| q.count == count)
+                    })
+                });
+            let mut found = cached.flatten();
             let now = self.s.now;
             let (ri, vi) = self.flight(&p, now);
             let sigma = 2.0 * self.world.radius;
-            grid.for_neighbours(p.cell, |j| {
+            let test = |j: u32| {
                 if j as usize == i {
                     return;
                 }
-                let q = &self.s.particles[j as usize];
+                let q = &particles[j as usize];
                 let (rj, vj) = self.flight(q, now);
                 if let Some(s) = pair_time(ri - rj, vi - vj, sigma) {
                     let t = now + s;
-                    if t < best_t {
-                        best_t = t;
-                        best = Some(EventKind::Pair {
-                            j,
-                            count_j: q.count,
-                        });
+                    if found.is_none_or(|(b, _, _)| t < b) {
+                        found = Some((t, j, q.count));
                     }
                 }
-            });
+            };
+            match (entered, cached) {
+                (Some((axis, dir)), Some(_)) => grid.for_entered(p.cell, axis, dir, test),
+                _ => grid.for_neighbours(p.cell, test),
+            }
+            self.s.particles[i].pair = PairCache::of(found);
+            if let Some((t, j, count_j)) = found {
+                if t < best_t {
+                    best_t = t;
+                    best = Some(EventKind::Pair { j, count_j });
+                }
+            }
         }
         let mut own = p.own;
         if let Some(bound) = p.plate_bound {
@@ -683,6 +770,9 @@ impl Simulation {
             }
             if let Some(c) = &mut p.cross {
                 c.0 -= dt;
+            }
+            if let Some(Some(_)) = p.pair.get() {
+                p.pair.t -= dt;
             }
         }
         self.queue.shift(dt);
@@ -1019,7 +1109,7 @@ impl Simulation {
         self.s.particles[i].cell = new;
         self.s.stats.cell_crossings += 1;
         self.refresh_cross(i);
-        self.predict(i);
+        self.predict_after(i, Some((axis, dir)));
         Ok(())
     }
 

@@ -197,6 +197,9 @@ pub struct World {
     pub pairs: bool,
     /// Cells are at least this many diameters wide.
     pub cell_factor: f64,
+    /// After a cell crossing, search only the cells it made adjacent and keep the earliest
+    /// contact found before with the rest (false: search the whole neighbourhood again).
+    pub crossing_new_cells: bool,
     /// The event queue (same events in the same order either way).
     pub event_queue: super::queue::QueueKind,
     /// Clock period: the drive period, or a fixed interval for a static box. The clock is kept

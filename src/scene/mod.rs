@@ -358,6 +358,7 @@ fn world_from(p: &Params, u: &Units, walls: Walls, pairs: bool) -> Result<World,
         moving_wall_slip: p.sidewall_slip == WallSlip::Moving,
         pairs,
         cell_factor: p.cell_factor,
+        crossing_new_cells: p.crossing_new_cells,
         event_queue: p.event_queue,
         period,
     })

@@ -108,6 +108,7 @@ pub fn bare_world(
         moving_wall_slip: true,
         pairs,
         cell_factor: 1.0,
+        crossing_new_cells: true,
         event_queue: Default::default(),
         period,
     }
