@@ -329,6 +329,67 @@ fn interrupt_flushes_summary_recording_and_checkpoint() {
     assert!(r["events"]["ball_ball"].as_u64() > s["events"]["ball_ball"].as_u64());
 }
 
+/// A run resumed to a later end than the one it was started for: its measurement goes on in
+/// blocks of the length the checkpointed blocks have, so everything that does not depend on
+/// the blocking (band counts and rates, sigma_x) equals that of one run to the new end. (Before,
+/// the block length was set again from the new end, and the new cycles fell into the old
+/// blocks: the rates per band particle came out several times too small.)
+#[test]
+fn resume_to_a_later_end_keeps_the_measurement() {
+    let dir = tmp("resume-later");
+    std::fs::create_dir_all(&dir).unwrap();
+    let ckpt = dir.join("c.toml");
+    let run = |cycles: &str, extra: &[&str]| {
+        let out = bin()
+            .args(["run", "monolayer", "--quiet", "--no-record", "--force"])
+            .args(["--set", "warmup_cycles=10", "--cycles", cycles])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_ok(&out);
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let straight = run("120", &[]);
+    let ck = ckpt.to_str().unwrap();
+    run("60", &["--checkpoint-every", "60", "--checkpoint", ck]);
+    let out = bin()
+        .args(["resume", "--quiet", "--no-record", "--cycles", "120"])
+        .arg(&ckpt)
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let resumed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(resumed["collisions"], straight["collisions"]);
+    let (m, n) = (&resumed["measurement"], &straight["measurement"]);
+    for key in [
+        "sigma_x",
+        "wall_ball_ratio",
+        "band.collisions",
+        "band.mean_count",
+    ] {
+        let get = |v: &serde_json::Value| key.split('.').fold(v.clone(), |v, k| v[k].clone());
+        assert!(!get(n).is_null(), "{key} missing");
+        assert_eq!(get(m), get(n), "{key}");
+    }
+    // Rates divide by the time covered, a sum over blocks of different lengths in the two
+    // runs: equal to round-off.
+    let close = |a: &serde_json::Value, b: &serde_json::Value| {
+        let (a, b) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+        (a - b).abs() <= 1e-12 * a.abs().max(b.abs())
+    };
+    for kind in ["ball_ball", "ball_sidewall", "ball_bottom"] {
+        let (a, b) = (&m["collision_rates"][kind], &n["collision_rates"][kind]);
+        assert!(close(a, b), "{kind} rate {a} vs {b}");
+    }
+    for rate in [
+        "sidewall_rate_per_band_particle",
+        "ball_ball_rate_per_band_particle",
+    ] {
+        let (a, b) = (&m["band"][rate], &n["band"][rate]);
+        assert!(close(a, b), "{rate} {a} vs {b}");
+    }
+}
+
 /// A truncated or corrupt recording given to `inspect`: a clear error or a partial read, never a
 /// panic.
 #[test]

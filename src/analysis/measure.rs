@@ -211,6 +211,30 @@ impl MeasurementResult {
         self.summary_with(&AnalysisOptions::default())
     }
 
+    /// The length each block covers. A block followed by a later one of its stream is
+    /// complete and covers its whole length; the last of a stream covers up to its last
+    /// event. (Every block's span up to its last event cost it about one mean time between
+    /// events, so the covered time, and the rates per unit time, depended on the blocking:
+    /// a run resumed with a different block length did not agree with one run.)
+    fn spans(&self) -> Vec<f64> {
+        let len = self.block_length as f64;
+        self.blocks
+            .iter()
+            .enumerate()
+            .map(|(k, b)| {
+                let complete = self
+                    .blocks
+                    .get(k + 1)
+                    .is_some_and(|n| n.stream == b.stream && n.index > b.index);
+                if complete {
+                    len.max(b.span())
+                } else {
+                    b.span()
+                }
+            })
+            .collect()
+    }
+
     /// All blocks added together.
     pub fn pooled(&self) -> Result<Block, AnalysisError> {
         let first = self
@@ -220,9 +244,9 @@ impl MeasurementResult {
         let mut total = Block::new(0, 0, first.start, first.vx_hist.axis, self.phases as usize);
         total.end = first.start;
         let mut span = 0.0;
-        for b in &self.blocks {
+        for (b, s) in self.blocks.iter().zip(self.spans()) {
             total.merge(b)?;
-            span += b.span();
+            span += s;
         }
         // `start`/`end` of the pooled block: total covered length.
         total.start = 0.0;
@@ -241,7 +265,9 @@ impl MeasurementResult {
         }
         let c_axis = Axis::centred(opts.c_bin, opts.c_half_bins)?;
         let full = estimate(&total, &c_axis, opts, None)?;
-        let used: Vec<&Block> = self.blocks.iter().filter(|b| b.vx.count > 0).collect();
+        let used: Vec<(&Block, f64)> = (self.blocks.iter().zip(self.spans()))
+            .filter(|(b, _)| b.vx.count > 0)
+            .collect();
         // Leave-one-out estimates with the full fit's range.
         let fixed = full.fit.as_ref().ok().map(|f| FitOptions {
             range: FitRange::Fixed {
@@ -252,8 +278,8 @@ impl MeasurementResult {
         });
         let mut loo = Vec::new();
         if used.len() >= 2 {
-            for b in &used {
-                let rest = without(&total, b)?;
+            for &(b, span) in &used {
+                let rest = without(&total, b, span)?;
                 loo.push(estimate(&rest, &c_axis, opts, fixed.as_ref())?);
             }
         }
@@ -376,8 +402,8 @@ fn named(counts: &[u64; 5]) -> BTreeMap<String, u64> {
         .collect()
 }
 
-/// `total` without block `b` (exact for counts).
-fn without(total: &Block, b: &Block) -> Result<Block, AnalysisError> {
+/// `total` without block `b`, which covers `span` (exact for counts).
+fn without(total: &Block, b: &Block, span: f64) -> Result<Block, AnalysisError> {
     let mut r = total.clone();
     r.vx_hist.subtract(&b.vx_hist)?;
     r.vx = total.vx.without(&b.vx);
@@ -391,7 +417,7 @@ fn without(total: &Block, b: &Block) -> Result<Block, AnalysisError> {
         r.collisions[k] -= b.collisions[k];
         r.collisions_band[k] -= b.collisions_band[k];
     }
-    r.end -= b.span();
+    r.end -= span;
     Ok(r)
 }
 
@@ -769,6 +795,14 @@ impl Observer for Measurement {
 
     fn load(&mut self, _name: &str, state: &toml::Value) -> Result<(), String> {
         let r: MeasurementResult = state.clone().try_into().map_err(|e| e.to_string())?;
+        if r.block_length == 0 {
+            return Err("the saved measurement has blocks of 0 cycles".into());
+        }
+        // The blocks measured so far fix the block length: a run resumed to another end than
+        // it was started for goes on filling blocks of that length (set from the new end,
+        // the new cycles would fall into the saved blocks and overlap their spans).
+        self.block_cycles = r.block_length;
+        self.result.block_length = r.block_length;
         self.blocks = r.blocks.into_iter().map(|b| (b.index, b)).collect();
         Ok(())
     }
