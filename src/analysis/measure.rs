@@ -667,7 +667,9 @@ pub struct Measurement {
     phases: u32,
     axis: Axis,
     result: MeasurementResult,
-    blocks: BTreeMap<u64, Block>,
+    /// Sorted by index. Events come in time order, so the block wanted is nearly always the
+    /// last one (a map lookup per collision cost 1.4 % of the paper's run).
+    blocks: Vec<Block>,
 }
 
 impl Measurement {
@@ -701,7 +703,7 @@ impl Measurement {
                 map: None,
                 blocks: Vec::new(),
             },
-            blocks: BTreeMap::new(),
+            blocks: Vec::new(),
         })
     }
 
@@ -721,11 +723,18 @@ impl Measurement {
     fn block(&mut self, cycle: u64, tau: f64) -> &mut Block {
         let idx = (cycle - self.warmup) / self.block_cycles;
         let start = (self.warmup + idx * self.block_cycles) as f64;
-        let (stream, axis, phases) = (self.stream, self.axis, self.phases as usize);
-        let b = self
-            .blocks
-            .entry(idx)
-            .or_insert_with(|| Block::new(stream, idx, start, axis, phases));
+        let k = match self.blocks.last() {
+            Some(b) if b.index == idx => self.blocks.len() - 1,
+            _ => match self.blocks.binary_search_by_key(&idx, |b| b.index) {
+                Ok(k) => k,
+                Err(k) => {
+                    let b = Block::new(self.stream, idx, start, self.axis, self.phases as usize);
+                    self.blocks.insert(k, b);
+                    k
+                }
+            },
+        };
+        let b = &mut self.blocks[k];
         let t = cycle as f64 + tau / self.period;
         if t > b.end {
             b.end = t;
@@ -736,13 +745,13 @@ impl Measurement {
     /// The result so far.
     pub fn result(&self) -> MeasurementResult {
         let mut r = self.result.clone();
-        r.blocks = self.blocks.values().cloned().collect();
+        r.blocks = self.blocks.clone();
         r
     }
 
     pub fn into_result(self) -> MeasurementResult {
         let mut r = self.result;
-        r.blocks = self.blocks.into_values().collect();
+        r.blocks = self.blocks;
         r
     }
 }
@@ -803,7 +812,15 @@ impl Observer for Measurement {
         // the new cycles would fall into the saved blocks and overlap their spans).
         self.block_cycles = r.block_length;
         self.result.block_length = r.block_length;
-        self.blocks = r.blocks.into_iter().map(|b| (b.index, b)).collect();
+        let mut blocks = r.blocks;
+        blocks.sort_by_key(|b| b.index);
+        if let Some(w) = blocks.windows(2).find(|w| w[0].index == w[1].index) {
+            return Err(format!(
+                "the saved measurement has block {} twice",
+                w[0].index
+            ));
+        }
+        self.blocks = blocks;
         Ok(())
     }
 }
