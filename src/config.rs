@@ -784,20 +784,24 @@ impl Units {
 mod tests {
     use super::*;
 
-    /// Parameters written before `plate_band_entry` and `event_queue` existed (in checkpoints
-    /// and summaries) read back with the behaviour they ran with: band entry on, queue `auto`.
+    /// Parameters written before `plate_band_entry`, `event_queue` and `crossing_new_cells`
+    /// existed (in checkpoints and summaries) read back with the behaviour they ran with: band
+    /// entry on, queue `auto`, the whole neighbourhood searched at crossings.
     #[test]
     fn keys_added_later_default_to_the_old_behaviour() {
         let mut t = toml::Table::try_from(Params {
             plate_band_entry: false,
             event_queue: QueueKind::Heap,
+            crossing_new_cells: true,
             ..Params::paper()
         })
         .unwrap();
         t.remove("plate_band_entry").unwrap();
         t.remove("event_queue").unwrap();
+        t.remove("crossing_new_cells").unwrap();
         let p: Params = t.try_into().unwrap();
         assert!(p.plate_band_entry);
+        assert!(!p.crossing_new_cells);
         assert_eq!(p.event_queue, QueueKind::Auto);
     }
 
