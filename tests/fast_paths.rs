@@ -16,6 +16,18 @@ fn collisions(name: &str, sets: &[&str], seconds: f64) -> Vec<sidewall::engine::
     log.0
 }
 
+/// [`collisions`] with the overrides and one more setting.
+fn collisions_with(
+    name: &str,
+    sets: &[&str],
+    extra: &str,
+    seconds: f64,
+) -> Vec<sidewall::engine::CollisionRecord> {
+    let mut v = sets.to_vec();
+    v.push(extra);
+    collisions(name, &v, seconds)
+}
+
 fn assert_same(
     fast: &[sidewall::engine::CollisionRecord],
     slow: &[sidewall::engine::CollisionRecord],
@@ -43,13 +55,8 @@ fn plate_prefilter_changes_nothing() {
         ("plate", &["gamma=20", "restitution=0.9"], 120.0),
     ];
     for (name, sets, seconds) in cases {
-        let with = |flag: &str| {
-            let mut v: Vec<&str> = sets.to_vec();
-            v.push(flag);
-            collisions(name, &v, seconds)
-        };
-        let fast = with("plate_prefilter=true");
-        let slow = with("plate_prefilter=false");
+        let fast = collisions_with(name, sets, "plate_prefilter=true", seconds);
+        let slow = collisions_with(name, sets, "plate_prefilter=false", seconds);
         let bottom = slow
             .iter()
             .filter(|r| r.kind == CollisionKind::BallBottom)
@@ -76,13 +83,8 @@ fn calendar_queue_changes_nothing() {
         (&["n=5000", "box_width=1846"], "event_queue=auto", 0.1),
     ];
     for (sets, fast_flag, seconds) in cases {
-        let with = |flag: &str| {
-            let mut v: Vec<&str> = sets.to_vec();
-            v.push(flag);
-            collisions("monolayer", &v, seconds)
-        };
-        let fast = with(fast_flag);
-        let slow = with("event_queue=heap");
+        let fast = collisions_with("monolayer", sets, fast_flag, seconds);
+        let slow = collisions_with("monolayer", sets, "event_queue=heap", seconds);
         assert!(
             slow.len() > 50_000,
             "{sets:?}: only {} collisions",
@@ -135,13 +137,8 @@ fn assert_close_prefix(
 #[test]
 fn grid_matches_all_pairs() {
     for (name, sets) in [("monolayer", vec!["n=130"]), ("cooling", vec!["n=300"])] {
-        let with = |extra: &str| {
-            let mut v = sets.clone();
-            v.push(extra);
-            collisions(name, &v, 0.5)
-        };
-        let grid = with("cell_factor=1");
-        let all = with("cell_factor=1000");
+        let grid = collisions_with(name, &sets, "cell_factor=1", 0.5);
+        let all = collisions_with(name, &sets, "cell_factor=1000", 0.5);
         assert_close_prefix(name, &grid, &all, 400);
     }
 }
@@ -188,13 +185,8 @@ fn crossing_search_of_new_cells_matches_full_search() {
         ("cooling", &["n=400", "packing_fraction=0.2"], 2.0, 400),
     ];
     for (name, sets, seconds, count) in cases {
-        let with = |flag: &str| {
-            let mut v: Vec<&str> = sets.to_vec();
-            v.push(flag);
-            collisions(name, &v, seconds)
-        };
-        let fast = with("crossing_new_cells=true");
-        let slow = with("crossing_new_cells=false");
+        let fast = collisions_with(name, sets, "crossing_new_cells=true", seconds);
+        let slow = collisions_with(name, sets, "crossing_new_cells=false", seconds);
         assert_close_prefix(name, &fast, &slow, count);
         assert!(fast != slow, "{name} {sets:?}: bitwise equal runs");
         eprintln!(

@@ -199,15 +199,8 @@ impl Grid {
     /// Calls `f` for every particle in the 3x3x3 block around cell `c` (fewer on single-cell
     /// axes), in z, y, x order of the cells and list order within a cell.
     #[inline]
-    pub fn for_neighbours(&self, c: [i32; 3], mut f: impl FnMut(u32)) {
-        let k = self.flat(c) as isize;
-        for &o in &self.offsets[..self.n_offsets] {
-            let mut j = self.head[(k + o) as usize];
-            while j != NONE {
-                f(j);
-                j = self.next[j as usize];
-            }
-        }
+    pub fn for_neighbours(&self, c: [i32; 3], f: impl FnMut(u32)) {
+        self.walk(c, &self.offsets[..self.n_offsets], f);
     }
 
     /// Calls `f` for every particle in the cells that a crossing along `axis` in direction
@@ -215,10 +208,18 @@ impl Grid {
     /// on single-cell axes) one step further along `dir`, in the order of [`Self::for_neighbours`].
     /// `axis` must have more than one cell (no crossings happen along the others).
     #[inline]
-    pub fn for_entered(&self, c: [i32; 3], axis: usize, dir: i8, mut f: impl FnMut(u32)) {
+    pub fn for_entered(&self, c: [i32; 3], axis: usize, dir: i8, f: impl FnMut(u32)) {
         debug_assert!(self.n[axis] > 1, "no crossings along a single-cell axis");
+        let face = &self.entered[2 * axis + usize::from(dir > 0)][..self.n_entered];
+        self.walk(c, face, f);
+    }
+
+    /// Calls `f` for every particle of the cells at `offsets` (in `head`) from cell `c`, cell
+    /// by cell in list order.
+    #[inline(always)]
+    fn walk(&self, c: [i32; 3], offsets: &[isize], mut f: impl FnMut(u32)) {
         let k = self.flat(c) as isize;
-        for &o in &self.entered[2 * axis + usize::from(dir > 0)][..self.n_entered] {
+        for &o in offsets {
             let mut j = self.head[(k + o) as usize];
             while j != NONE {
                 f(j);
