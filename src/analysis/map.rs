@@ -432,20 +432,10 @@ pub fn simulate_fast(
         // In units of gamma: the run reaches |v| = E_j after t_j = (ln|g| - ln E_j) / gamma
         // iterations, so K(E_j) = floor(t_j) + 1 for t_j >= 0, capped at L.
         let te = e.ln() * inv_gamma;
-        let k_at = |j: usize| -> u64 {
-            let d = te - lg[j];
-            if d < 0.0 {
-                0
-            } else {
-                (d as u64).saturating_add(1).min(l)
-            }
-        };
-        // Histogram bin of |v|-bin j: base + j (v >= 0) or base - j (v < 0).
-        let (base, down) = (f.index(0, neg), neg);
         let mut j = top;
         let mut prev = 0;
         if top == f.m {
-            prev = k_at(f.m);
+            prev = k_of(te - lg[f.m], l);
             if neg {
                 hist.underflow += prev;
             } else {
@@ -453,19 +443,59 @@ pub fn simulate_fast(
             }
             j = f.m - 1;
         }
-        let counts = &mut hist.counts;
-        while prev < l {
-            let cur = if j == 0 { l } else { k_at(j) };
-            let idx = if down { base - j } else { base + j };
-            counts[idx] += cur - prev;
-            prev = cur;
-            if j == 0 {
-                break;
-            }
-            j -= 1;
+        // The run's histogram bins from |v|-bin j down to 0: base + j ... base (v >= 0) or
+        // base - j ... base (v < 0), each side filled by its own copy of the loop.
+        let base = f.index(0, neg);
+        let edges = lg[1..=j].iter().rev();
+        if neg {
+            fill_run(hist.counts[base - j..=base].iter_mut(), edges, te, l, prev);
+        } else {
+            fill_run(
+                hist.counts[base..=base + j].iter_mut().rev(),
+                edges,
+                te,
+                l,
+                prev,
+            );
         }
     }
     Ok(())
+}
+
+/// K(E) = floor(t) + 1 values of a run of `l` reach |v| >= E, where t = (ln|g| - ln E) / gamma
+/// (0 if t < 0, at most `l`). Below L - 1, t fits an i64, whose conversion is one instruction
+/// (the saturating one to u64 took a dozen, in the hottest loop).
+#[inline(always)]
+fn k_of(t: f64, l: u64) -> u64 {
+    if t < 0.0 {
+        0
+    } else if t >= (l - 1) as f64 {
+        l
+    } else {
+        t as i64 as u64 + 1
+    }
+}
+
+/// Add a run's counts to its histogram bins, given in order of decreasing |v| (|v|-bins j, j -
+/// 1, ..., 0), with `edges` the ln E / gamma of their lower edges but the last (E_0 = 0, which
+/// every value reaches), and `prev` values already counted above bin j: bin k gets K(E_k) -
+/// K(E_{k+1}). Stops once all `l` are counted.
+#[inline(always)]
+fn fill_run<'a>(
+    bins: impl Iterator<Item = &'a mut u64>,
+    mut edges: impl Iterator<Item = &'a f64>,
+    te: f64,
+    l: u64,
+    mut prev: u64,
+) {
+    for c in bins {
+        let cur = edges.next().map_or(l, |&lg| k_of(te - lg, l));
+        *c += cur - prev;
+        prev = cur;
+        if prev >= l {
+            break;
+        }
+    }
 }
 
 /// Simulate one block with the chosen method.
@@ -769,34 +799,61 @@ mod tests {
     #[test]
     fn fast_run_counts_match_a_direct_loop() {
         // One long run, no kicks (p tiny): the fast bin counting equals filling each value.
+        // Several seeds, so that kicks of both signs occur, and a narrow axis (|v| < 1), so
+        // that runs starting beyond it (the under- and overflow) occur too.
+        let (mut neg, mut pos, mut beyond) = (0, 0, 0);
         for gamma in [0.003, 0.01, 0.2] {
-            for axis in [map_axis(gamma, 0.01), Axis::symmetric(0.05, 100).unwrap()] {
-                let mut fast = Histogram::new(axis);
-                let mut m = Moments::default();
-                let mut rng = seeded(11);
-                simulate_fast(gamma, 1e-12, 2_000, &mut rng, &mut fast, &mut m).unwrap();
-                let mut rng = seeded(11);
-                let g: f64 = rng.sample(StandardNormal);
-                let mut direct = Histogram::new(axis);
-                let mut md = Moments::default();
-                let mut v = g;
-                for _ in 0..2_000 {
-                    direct.fill(v);
-                    md.push(v);
-                    v *= (-gamma).exp();
+            let axes = [
+                map_axis(gamma, 0.01),
+                Axis::symmetric(0.05, 100).unwrap(),
+                Axis::centred(0.01, 100).unwrap(),
+            ];
+            for axis in axes {
+                for seed in 11..19 {
+                    let mut fast = Histogram::new(axis);
+                    let mut m = Moments::default();
+                    let mut rng = seeded(seed);
+                    simulate_fast(gamma, 1e-12, 2_000, &mut rng, &mut fast, &mut m).unwrap();
+                    let mut rng = seeded(seed);
+                    let g: f64 = rng.sample(StandardNormal);
+                    let mut direct = Histogram::new(axis);
+                    let mut md = Moments::default();
+                    let mut v = g;
+                    for _ in 0..2_000 {
+                        // `fill` rounds v - lo, which puts |v| below about 1e-15 lo into
+                        // the bin above zero whatever its sign (an inner edge at zero on the
+                        // symmetric axis); no other edge lies within 1e-9 of zero.
+                        direct.fill(if v.abs() < 1e-9 {
+                            1e-9f64.copysign(v)
+                        } else {
+                            v
+                        });
+                        md.push(v);
+                        v *= (-gamma).exp();
+                    }
+                    let diff: u64 = fast
+                        .counts
+                        .iter()
+                        .zip(&direct.counts)
+                        .map(|(a, b)| a.abs_diff(*b))
+                        .sum();
+                    // Values landing exactly on an edge may be counted on either side.
+                    let case = format!("gamma {gamma}, seed {seed}, axis {axis:?}");
+                    assert!(diff <= 4, "{case}: {diff} counts differ");
+                    let outside = |h: &Histogram| h.underflow + h.overflow;
+                    assert!(outside(&fast).abs_diff(outside(&direct)) <= 1, "{case}");
+                    assert_eq!(fast.entries(), direct.entries(), "{case}");
+                    assert!((m.mean_sq() / md.mean_sq() - 1.0).abs() < 1e-10, "{case}");
+                    assert!((m.kurtosis() / md.kurtosis() - 1.0).abs() < 1e-10, "{case}");
+                    if g < 0.0 {
+                        neg += 1;
+                    } else {
+                        pos += 1;
+                    }
+                    beyond += u32::from(outside(&direct) > 0);
                 }
-                let diff: u64 = fast
-                    .counts
-                    .iter()
-                    .zip(&direct.counts)
-                    .map(|(a, b)| a.abs_diff(*b))
-                    .sum();
-                // Values landing exactly on an edge may be counted on either side.
-                assert!(diff <= 4, "gamma {gamma}: {diff} counts differ");
-                assert_eq!(fast.entries(), direct.entries());
-                assert!((m.mean_sq() / md.mean_sq() - 1.0).abs() < 1e-10);
-                assert!((m.kurtosis() / md.kurtosis() - 1.0).abs() < 1e-10);
             }
         }
+        assert!(neg > 0 && pos > 0 && beyond > 0, "{neg} {pos} {beyond}");
     }
 }
