@@ -113,7 +113,9 @@ impl Axis {
         self.edge(self.bins())
     }
 
-    /// The slot of `x`.
+    /// The slot of `x`: bin `i` holds `[edge(i), edge(i + 1))` exactly. The bin computed from
+    /// `x` can be one off next to an edge (rounding of `x - lo`: with an edge at zero, values
+    /// below about 1e-16 |lo| fell on the wrong side whatever their sign), so the edges decide.
     #[inline]
     pub fn slot(&self, x: f64) -> Slot {
         if x.is_nan() {
@@ -125,13 +127,23 @@ impl Axis {
                 (((x / scale).asinh() + u_max) / (2.0 * u_max), bins)
             }
         };
-        if t < 0.0 {
-            Slot::Under
-        } else if t >= 1.0 {
-            Slot::Over
+        // The bin of t, clamped to the range (t * bins can round to bins for t just below 1);
+        // then its edges decide.
+        let k = ((t.max(0.0) * bins as f64) as usize).min(bins - 1);
+        if x < self.edge(k) {
+            if k == 0 {
+                Slot::Under
+            } else {
+                Slot::Bin(k - 1)
+            }
+        } else if x >= self.edge(k + 1) {
+            if k + 1 == bins {
+                Slot::Over
+            } else {
+                Slot::Bin(k + 1)
+            }
         } else {
-            // Rounding can put t * bins at bins for t just below 1.
-            Slot::Bin(((t * bins as f64) as usize).min(bins - 1))
+            Slot::Bin(k)
         }
     }
 }
@@ -378,6 +390,49 @@ impl Moments {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn slots_follow_the_edges_exactly() {
+        // An edge at zero: the sign decides, however small the value.
+        let a = Axis::symmetric(0.05, 100).unwrap();
+        assert_eq!(a.slot(-1e-17), Slot::Bin(99));
+        assert_eq!(a.slot(-f64::MIN_POSITIVE), Slot::Bin(99));
+        assert_eq!(a.slot(0.0), Slot::Bin(100));
+        assert_eq!(a.slot(1e-17), Slot::Bin(100));
+        assert_eq!(a.slot(-3.3e-16), Slot::Bin(99));
+        // Random values next to random edges of uniform and asinh axes.
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let axes = [
+            a,
+            Axis::centred(0.1, 120).unwrap(),
+            Axis::uniform(-0.3, 7.7, 17).unwrap(),
+            Axis::Asinh {
+                scale: 0.2,
+                u_max: 4.0,
+                bins: 81,
+            },
+        ];
+        for axis in axes {
+            let edges = axis.edges();
+            for _ in 0..20_000 {
+                let e = edges[rng.random_range(0..edges.len())];
+                let ulps: i64 = rng.random_range(-3..=3);
+                let x = if e == 0.0 {
+                    // Next to zero: from 1e-300 up to the round-off of x - lo.
+                    ulps as f64 * 10f64.powf(rng.random_range(-300.0..-14.0))
+                } else {
+                    f64::from_bits((e.to_bits() as i64 + ulps * e.signum() as i64) as u64)
+                };
+                let want = match edges.iter().rposition(|&b| b <= x) {
+                    None => Slot::Under,
+                    Some(i) if i == edges.len() - 1 => Slot::Over,
+                    Some(i) => Slot::Bin(i),
+                };
+                assert_eq!(axis.slot(x), want, "{axis:?}: x = {x:e} next to edge {e:e}");
+            }
+        }
+    }
 
     #[test]
     fn uniform_slots_and_edges() {
