@@ -820,14 +820,7 @@ mod tests {
                     let mut md = Moments::default();
                     let mut v = g;
                     for _ in 0..2_000 {
-                        // `fill` rounds v - lo, which puts |v| below about 1e-15 lo into
-                        // the bin above zero whatever its sign (an inner edge at zero on the
-                        // symmetric axis); no other edge lies within 1e-9 of zero.
-                        direct.fill(if v.abs() < 1e-9 {
-                            1e-9f64.copysign(v)
-                        } else {
-                            v
-                        });
+                        direct.fill(v);
                         md.push(v);
                         v *= (-gamma).exp();
                     }
