@@ -44,6 +44,9 @@ pub struct BenchRow {
     pub sigma_x_rel_err_per_min: Option<f64>,
     /// Standard error of the local alpha scaled to one minute of wall time.
     pub alpha_local_err_per_min: Option<f64>,
+    /// Runs the row is the median of (the knob and scaling rows take turns over rounds; the
+    /// row shows the run with the median rate).
+    pub rounds: usize,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -149,6 +152,7 @@ fn md_row(
         cost_ratio: None,
         sigma_x_rel_err_per_min: sx,
         alpha_local_err_per_min: al,
+        rounds: 1,
     })
 }
 
@@ -195,12 +199,22 @@ fn timed_recording(
 /// Rounds of the scaling rows.
 const SCALING_ROUNDS: usize = 3;
 
+/// Rounds of the knob rows.
+const KNOB_ROUNDS: usize = 3;
+
 /// The run with the median rate of `runs` (the lower middle one for an even count), with the
-/// given cost ratio and the number of rounds in its settings.
-fn median_row(runs: &[BenchRow], cost_ratio: f64) -> BenchRow {
+/// number of runs.
+fn median_run(runs: &[BenchRow]) -> BenchRow {
     let mut sorted: Vec<&BenchRow> = runs.iter().collect();
     sorted.sort_by(|a, b| a.collisions_per_s.total_cmp(&b.collisions_per_s));
     let mut row = sorted[(sorted.len() - 1) / 2].clone();
+    row.rounds = runs.len();
+    row
+}
+
+/// [`median_run`] with the given cost ratio and the number of rounds in its settings.
+fn median_row(runs: &[BenchRow], cost_ratio: f64) -> BenchRow {
+    let mut row = median_run(runs);
     row.cost_ratio = Some(cost_ratio);
     if runs.len() > 1 {
         row.settings = format!("{}; median of {} rounds", row.settings, runs.len());
@@ -255,6 +269,7 @@ fn recording_row(duration_s: f64, pairs: usize) -> Result<BenchRow, BenchError> 
         cost_ratio: Some(on / off),
         sigma_x_rel_err_per_min: None,
         alpha_local_err_per_min: None,
+        rounds: pairs,
     })
 }
 
@@ -306,7 +321,7 @@ pub fn bench(
     // One untimed run first: the first run in a process was 10-20 % slower than the same run
     // after it (page faults, caches, clock ramp-up), which made the first row look worse.
     md_row("warm-up", "monolayer", &[], 4.0 * scale, 0.0, false)?;
-    for (case, sets) in [
+    let knobs = [
         ("monolayer", s(&[])),
         ("monolayer", s(&["plate_root_tol=1e-10"])),
         ("monolayer", s(&["plate_root_tol=1e-7"])),
@@ -319,12 +334,18 @@ pub fn bench(
             "monolayer",
             s(&["plate_band_entry=false", "plate_prefilter=false"]),
         ),
-    ] {
-        push(
-            md_row(case, "monolayer", &sets, mono, 0.0, true)?,
-            &mut rows,
-        );
+    ];
+    // The knobs take turns over rounds, and each row is its median run: the speed of these
+    // shared machines drifts by 20-30 % within a minute, which with one run each made a row's
+    // rate depend on when it ran (the first rows of a run were the slowest).
+    let knob_rounds = if quick { 1 } else { KNOB_ROUNDS };
+    let mut knob_runs: Vec<Vec<BenchRow>> = vec![Vec::new(); knobs.len()];
+    for _ in 0..knob_rounds {
+        for ((case, sets), runs) in knobs.iter().zip(&mut knob_runs) {
+            push(md_row(case, "monolayer", sets, mono, 0.0, true)?, runs);
+        }
     }
+    rows.extend(knob_runs.iter().map(|runs| median_run(runs)));
     mark_frontier(&mut rows);
     push(
         md_row("single", "single", &[], 20.0 * scale, 0.0, false)?,
@@ -416,6 +437,7 @@ pub fn bench(
             cost_ratio: None,
             sigma_x_rel_err_per_min: m.sigma_x_err.map(|e| e / m.sigma_x * per_min),
             alpha_local_err_per_min: m.alpha_local_err.map(|e| e * per_min),
+            rounds: 1,
         },
         &mut rows,
     );
@@ -456,4 +478,42 @@ pub fn to_markdown(rows: &[BenchRow]) -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(rate: f64, collisions: u64) -> BenchRow {
+        BenchRow {
+            case: "monolayer".into(),
+            settings: "tc=1e-4".into(),
+            collisions,
+            wall_s: 1.0,
+            collisions_per_s: rate,
+            sim_s_per_wall_s: rate / 1e4,
+            ledger_rel_error: 0.0,
+            min_gap_d: 0.0,
+            plate_residual_d: 0.0,
+            frontier: None,
+            cost_ratio: None,
+            sigma_x_rel_err_per_min: None,
+            alpha_local_err_per_min: None,
+            rounds: 1,
+        }
+    }
+
+    /// A row of several rounds is the whole run with the median rate (the lower middle one for
+    /// an even count), its settings unchanged; the scaling rows add their ratio and say so.
+    #[test]
+    fn median_rows_are_whole_runs() {
+        let runs = [row(3e5, 3), row(1e5, 1), row(2e5, 2)];
+        let m = median_run(&runs);
+        assert_eq!((m.collisions, m.rounds), (2, 3));
+        assert_eq!(m.settings, "tc=1e-4");
+        assert_eq!(median_run(&runs[..2]).collisions, 1);
+        let s = median_row(&runs, 1.5);
+        assert_eq!((s.collisions, s.cost_ratio), (2, Some(1.5)));
+        assert_eq!(s.settings, "tc=1e-4; median of 3 rounds");
+    }
 }

@@ -554,6 +554,8 @@ fn bench_prints_the_speed_against_error_table() {
     // is (the fastest of the most accurate).
     let knobs: Vec<_> = rows.iter().filter(|r| r["case"] == "monolayer").collect();
     assert!(knobs.iter().all(|r| r["frontier"].is_boolean()));
+    // --quick runs each knob once.
+    assert!(knobs.iter().all(|r| r["rounds"] == 1));
     assert!(knobs.iter().any(|r| r["frontier"] == true));
     // The recording row and the scaling rows carry their cost ratios; the first scaling row
     // is the reference.
