@@ -832,12 +832,20 @@ impl Simulation {
     /// cost more than the event's arithmetic; results do not change. (Their partners too: no
     /// measurable gain.)
     #[inline]
-    fn prefetch_next(&self) {
+    fn prefetch_next(&mut self) {
         for ev in self.queue.runners_up() {
             if let Some(p) = self.s.particles.get(ev.i as usize) {
                 queue::prefetch(p);
                 queue::prefetch(&p.w);
             }
+        }
+        if let Some(p) = self
+            .queue
+            .lookahead()
+            .and_then(|j| self.s.particles.get(j as usize))
+        {
+            queue::prefetch(p);
+            queue::prefetch(&p.w);
         }
     }
 

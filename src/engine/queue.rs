@@ -126,6 +126,9 @@ struct Calendar {
     overflow: usize,
     /// Events set since the calendar was last built (they set the bucket width).
     pushes: u64,
+    /// The node of the next bucket's list that [`EventQueue::lookahead`] reaches next, or
+    /// NOWHERE (a hint only: it may have left that list since).
+    ahead: u32,
 }
 
 /// A listed particle's links, list and event (64 bytes: one cache line per particle).
@@ -339,6 +342,23 @@ impl EventQueue {
             debug_assert_eq!(self.cal.bucket(ev.time), self.cal.cur);
             self.heap_insert(ev);
         }
+        self.cal.ahead = self.cal.heads[(slot + 1) & self.cal.mask];
+    }
+
+    /// Walk the next bucket's list one node on while the current bucket is processed, and
+    /// start loading the node after it: when that bucket is drained into the heap, its chain of
+    /// nodes (each found only through the one before) is then in cache. Returns the particle
+    /// of the node reached, whose event is among the next few, for the caller to prefetch. A
+    /// hint only: a node that has left the list since leads elsewhere, which changes no result.
+    #[inline]
+    pub fn lookahead(&mut self) -> Option<u32> {
+        let k = self.cal.ahead;
+        let next = self.cal.nodes.get(k as usize)?.next;
+        self.cal.ahead = next;
+        if let Some(n) = self.cal.nodes.get(next as usize) {
+            prefetch(n);
+        }
+        Some(k)
     }
 
     /// Relink the overflow events that are now less than a ring ahead (or due).
@@ -520,6 +540,7 @@ impl EventQueue {
         } else {
             0
         };
+        cal.ahead = NOWHERE;
         self.cal = cal;
         for ev in events {
             if self.cal.bucket(ev.time) <= self.cal.cur {
@@ -627,6 +648,11 @@ mod tests {
                 }
             }
             assert_eq!(q.len(), reference.iter().flatten().count(), "step {step}");
+            // The lookahead only hints (its node may have left the list): it must never name a
+            // particle out of range, and never change what pops.
+            if let Some(j) = q.lookahead() {
+                assert!((j as usize) < n, "step {step}: lookahead {j}");
+            }
             match rng.random_range(0..4) {
                 0 | 1 => {
                     // Coarse times so that ties occur.
