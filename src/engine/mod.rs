@@ -828,9 +828,11 @@ impl Simulation {
     }
 
     /// Start loading the particles of the two runners-up in the queue, one of which is usually
-    /// next, while the first event is processed. At large N those loads miss every cache and
-    /// cost more than the event's arithmetic; results do not change. (Their partners too: no
-    /// measurable gain.)
+    /// next, while the first event is processed, and (with the calendar) move its lookahead
+    /// one node along the next bucket's list and load that node's particle, due a few events
+    /// later. At large N those loads miss every cache and cost more than the event's
+    /// arithmetic; results do not change. (The runners-up's partners too: no measurable gain;
+    /// six runners-up instead of two: none either.)
     #[inline]
     fn prefetch_next(&mut self) {
         for ev in self.queue.runners_up() {
