@@ -213,17 +213,63 @@ fn safe_newton(
     a
 }
 
-/// Times in `(a, b)` at which `phase0 + omega s` is `target (mod 2 pi)`, appended to `out`.
-fn phase_times(phase0: f64, omega: f64, target: f64, a: f64, b: f64, out: &mut Vec<f64>) {
-    let start = phase0 + omega * a;
-    let k = ((start - target) / TAU).floor() + 1.0;
-    let mut s = (target + TAU * k - phase0) / omega;
-    if s <= a {
-        s += TAU / omega;
+/// The ends of the pieces of `[lo, hi]` on which h' is monotone, in increasing order: the times
+/// in `(lo, hi)` at which `h''` can change sign (the phase is `asin(1/Gamma)` or
+/// `pi - asin(1/Gamma)`, mod 2 pi), then `hi`. Two arithmetic sequences merged as they are
+/// generated, so a search allocates nothing.
+struct Splits {
+    /// The next time of each sequence (infinite if Gamma <= 1: h'' < 0 throughout).
+    next: [f64; 2],
+    step: f64,
+    hi: f64,
+    done: bool,
+}
+
+impl Splits {
+    fn new(osc: &Oscillator, phase0: f64, lo: f64, hi: f64) -> Splits {
+        let omega = osc.omega;
+        // The first time after `lo` at which `phase0 + omega s` is `target (mod 2 pi)`.
+        let first = |target: f64| {
+            let start = phase0 + omega * lo;
+            let k = ((start - target) / TAU).floor() + 1.0;
+            let s = (target + TAU * k - phase0) / omega;
+            if s <= lo {
+                s + TAU / omega
+            } else {
+                s
+            }
+        };
+        let gamma = osc.amp * omega * omega / osc.g;
+        let next = if gamma > 1.0 {
+            let pa = (1.0 / gamma).asin();
+            [first(pa), first(PI - pa)]
+        } else {
+            [f64::INFINITY; 2]
+        };
+        Splits {
+            next,
+            step: TAU / omega,
+            hi,
+            done: false,
+        }
     }
-    while s < b {
-        out.push(s);
-        s += TAU / omega;
+}
+
+impl Iterator for Splits {
+    type Item = f64;
+
+    fn next(&mut self) -> Option<f64> {
+        let k = usize::from(self.next[1] < self.next[0]);
+        let s = self.next[k];
+        if s < self.hi {
+            self.next[k] += self.step;
+            Some(s)
+        } else if self.done {
+            None
+        } else {
+            self.done = true;
+            Some(self.hi)
+        }
     }
 }
 
@@ -301,9 +347,8 @@ impl Oscillator {
         }
         // The gap (one sin_cos) only once a contact is possible: most lid checks end above.
         let gap = Gap::new(self, side, level, z, w, phase, touching);
-        let mut splits = Vec::new();
         for &(lo, hi) in &windows[..n_windows] {
-            if let Some(s) = self.scan(&gap, lo, hi, &mut splits) {
+            if let Some(s) = self.scan(&gap, lo, hi) {
                 return Some(s);
             }
         }
@@ -347,44 +392,38 @@ impl Oscillator {
     }
 
     /// Scan `[lo, hi]` for the first approaching root of `gap` (physics.md §3.5 steps 2-4).
-    fn scan(&self, gap: &Gap, lo: f64, hi: f64, splits: &mut Vec<f64>) -> Option<f64> {
+    /// Each end of a piece gets (h, h') from one `sin_cos`, kept for the piece on either side.
+    fn scan(&self, gap: &Gap, lo: f64, hi: f64) -> Option<f64> {
         if hi < lo {
             return None;
         }
-        splits.clear();
-        splits.push(lo);
-        let gamma = self.amp * self.omega * self.omega / self.g;
-        if gamma > 1.0 {
-            let pa = (1.0 / gamma).asin();
-            phase_times(gap.phase0, self.omega, pa, lo, hi, splits);
-            phase_times(gap.phase0, self.omega, PI - pa, lo, hi, splits);
-            splits[1..].sort_by(f64::total_cmp);
-        }
-        splits.push(hi);
         let dh2 = |s: f64| gap.dh_d2h(s);
         let dh1 = |s: f64| gap.h_dh(s);
-        let mut dp = gap.dh(lo);
-        for k in 0..splits.len() - 1 {
-            let (p, q) = (splits[k], splits[k + 1]);
-            let dq = gap.dh(q);
+        // A point of the scan: (s, h(s), h'(s)).
+        let at = |s: f64| {
+            let (h, dh) = gap.h_dh(s);
+            (s, h, dh)
+        };
+        let mut start = at(lo);
+        for q in Splits::new(self, gap.phase0, lo, hi) {
+            let (p, _, dp) = start;
+            let end = at(q);
+            let dq = end.2;
             // h' is monotone on [p, q]: at most one root, which splits it into monotone pieces.
-            let mut pieces = [(p, dp, q, dq), (q, dq, q, dq)];
+            let mut pieces = [(start, end), (end, end)];
             let mut n_pieces = 1;
             if (dp < 0.0 && dq > 0.0) || (dp > 0.0 && dq < 0.0) {
-                let r = safe_newton(dh2, p, q, dp > 0.0, self.tol);
-                let dr = gap.dh(r);
-                pieces = [(p, dp, r, dr), (r, dr, q, dq)];
+                let mid = at(safe_newton(dh2, p, q, dp > 0.0, self.tol));
+                pieces = [(start, mid), (mid, end)];
                 n_pieces = 2;
             }
-            for &(a, da, b, db) in &pieces[..n_pieces] {
+            for &((a, ha, da), (b, hb, db)) in &pieces[..n_pieces] {
                 if da + db >= 0.0 {
                     continue; // increasing (or flat) piece: no approaching root
                 }
-                let hb = gap.h(b);
                 if hb > 0.0 {
                     continue;
                 }
-                let ha = gap.h(a);
                 if ha <= 0.0 {
                     return Some(a); // round-off overlap while approaching: collide now
                 }
@@ -398,7 +437,7 @@ impl Oscillator {
                 }
                 return Some(root);
             }
-            dp = dq;
+            start = end;
         }
         None
     }
@@ -458,6 +497,44 @@ mod tests {
                 .unwrap();
             assert!(s > 1e-3, "phase {ph}: re-detected at {s}");
         }
+    }
+
+    /// The merged split times are those of the two phase sequences, found here one k at a
+    /// time and sorted, and end with `hi`.
+    #[test]
+    fn splits_are_the_sorted_phase_times() {
+        use rand::{Rng, SeedableRng};
+        let o = osc();
+        let gamma = o.amp * o.omega * o.omega / o.g;
+        let pa = (1.0 / gamma).asin();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        for _ in 0..20_000 {
+            let ph = rng.random_range(0.0..TAU);
+            let lo = rng.random_range(0.0..3.0);
+            let hi = lo + rng.random_range(0.0..10.0f64).powi(2);
+            let mut want = Vec::new();
+            for target in [pa, PI - pa] {
+                for k in -2..200 {
+                    let s = (target + TAU * f64::from(k) - ph) / o.omega;
+                    if s > lo && s < hi {
+                        want.push(s);
+                    }
+                }
+            }
+            want.sort_by(f64::total_cmp);
+            if want.iter().any(|s| (s - lo).abs() < 1e-9 || (s - hi).abs() < 1e-9) {
+                continue; // on an end, up to round-off
+            }
+            want.push(hi);
+            let got: Vec<f64> = Splits::new(&o, ph, lo, hi).collect();
+            assert_eq!(got.len(), want.len(), "phase {ph}, [{lo}, {hi}]");
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).abs() < 1e-11 * (1.0 + w), "{g} vs {w}");
+            }
+        }
+        // Gamma <= 1: h'' < 0 throughout, one piece.
+        let calm = Oscillator { amp: 0.01, ..o };
+        assert_eq!(Splits::new(&calm, 0.3, 0.0, 50.0).collect::<Vec<_>>(), vec![50.0]);
     }
 
     #[test]
