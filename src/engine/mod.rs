@@ -383,7 +383,7 @@ impl Simulation {
                     "particle {i} has a non-finite position, velocity or spin"
                 )));
             }
-            if let Some((w, gap)) = self.worst_wall_gap(p.r, 0.0) {
+            if let Some((w, gap)) = self.worst_wall_gap(p.r, self.z_box(0.0)) {
                 if gap < -1e-12 {
                     return Err(SimError::InitialState(format!(
                         "particle {i} at {} overlaps the {:?} wall by {:.3e} d",
@@ -505,8 +505,9 @@ impl Simulation {
 
     // ----- geometry -----
 
-    /// Signed gap between a sphere at `r` and wall `w` at clock time `t`.
-    fn wall_gap(&self, w: WallId, r: DVec3, t: f64) -> f64 {
+    /// Signed gap between a sphere at `r` and wall `w` when the box is `z_box` above its mean
+    /// position (see [`Self::z_box`]).
+    fn wall_gap(&self, w: WallId, r: DVec3, z_box: f64) -> f64 {
         let c = &self.world.container;
         let rad = self.world.radius;
         match w {
@@ -514,17 +515,22 @@ impl Simulation {
             WallId::EndRight => c.width - rad - r.x,
             WallId::SideFront => r.y - rad,
             WallId::SideBack => c.gap - rad - r.y,
-            WallId::Bottom => r.z - rad - c.z_box(self.phase(t)),
-            WallId::Lid => c.height + c.z_box(self.phase(t)) - rad - r.z,
+            WallId::Bottom => r.z - rad - z_box,
+            WallId::Lid => c.height + z_box - rad - r.z,
         }
     }
 
-    /// The most negative gap to any existing wall.
-    fn worst_wall_gap(&self, r: DVec3, t: f64) -> Option<(WallId, f64)> {
+    /// Height of the box above its mean position at clock time `t`.
+    fn z_box(&self, t: f64) -> f64 {
+        self.world.container.z_box(self.phase(t))
+    }
+
+    /// The most negative gap to any existing wall, the box at `z_box`.
+    fn worst_wall_gap(&self, r: DVec3, z_box: f64) -> Option<(WallId, f64)> {
         WallId::ALL
             .into_iter()
             .filter(|w| self.world.container.walls.has(*w))
-            .map(|w| (w, self.wall_gap(w, r, t)))
+            .map(|w| (w, self.wall_gap(w, r, z_box)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
@@ -978,7 +984,13 @@ impl Simulation {
         let rad = world.radius;
         let n = w.normal();
         let phase = self.phase(t);
-        let gap = self.wall_gap(w, self.s.particles[i].r, t);
+        // Only the bottom and the lid move with the box along their normal.
+        let z_box = if matches!(w, WallId::Bottom | WallId::Lid) {
+            self.z_box(t)
+        } else {
+            0.0
+        };
+        let gap = self.wall_gap(w, self.s.particles[i].r, z_box);
         self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
         if matches!(w, WallId::Bottom | WallId::Lid) {
             self.s.stats.max_plate_residual = self.s.stats.max_plate_residual.max(gap.abs());
@@ -1137,9 +1149,10 @@ impl Simulation {
         l.max_rel_error = l.max_rel_error.max(err);
         let rad = self.world.radius;
         let mut first_escape = None;
+        let z_box = self.z_box(self.s.now);
         for i in 0..self.s.particles.len() {
             let s = self.state(i);
-            if let Some((_, gap)) = self.worst_wall_gap(s.r, self.s.now) {
+            if let Some((_, gap)) = self.worst_wall_gap(s.r, z_box) {
                 self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
                 if gap < -ESCAPE_TOL {
                     self.s.stats.escapes += 1;
