@@ -522,7 +522,10 @@ mod tests {
                 }
             }
             want.sort_by(f64::total_cmp);
-            if want.iter().any(|s| (s - lo).abs() < 1e-9 || (s - hi).abs() < 1e-9) {
+            if want
+                .iter()
+                .any(|s| (s - lo).abs() < 1e-9 || (s - hi).abs() < 1e-9)
+            {
                 continue; // on an end, up to round-off
             }
             want.push(hi);
@@ -534,7 +537,10 @@ mod tests {
         }
         // Gamma <= 1: h'' < 0 throughout, one piece.
         let calm = Oscillator { amp: 0.01, ..o };
-        assert_eq!(Splits::new(&calm, 0.3, 0.0, 50.0).collect::<Vec<_>>(), vec![50.0]);
+        assert_eq!(
+            Splits::new(&calm, 0.3, 0.0, 50.0).collect::<Vec<_>>(),
+            vec![50.0]
+        );
     }
 
     #[test]
