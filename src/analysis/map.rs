@@ -348,6 +348,13 @@ impl Folded {
     }
 }
 
+/// Run lengths whose exp(-gamma L) [`simulate_fast`] looks up instead of computing.
+const RUN_TABLE: u64 = 2048;
+/// Runs whose moment sums [`simulate_fast`] adds up plainly before adding them to the
+/// compensated sums: the plain sum of 256 terms keeps about 1e-15 of its value, and the
+/// compensated additions (a tenth of the instructions per run) happen 256 times less often.
+const MOMENT_BLOCK: u32 = 256;
+
 /// The fast simulator: between kicks the velocity is the geometric sequence g e^{-gamma k}, so it
 /// draws the kick g ~ N(0, 1) and the run length L (P(L = l) = p (1 - p)^{l - 1}, by inversion)
 /// and adds the run's counts bin by bin: the number of k >= 0 with g e^{-gamma k} >= x is
@@ -370,6 +377,14 @@ pub fn simulate_fast(
     // 1 / ln(1 - p) for the geometric inversion (p = 1: every iteration is a kick).
     let inv_ln_q = if p < 1.0 { 1.0 / (1.0 - p).ln() } else { 0.0 };
     let (d1, d2, d4) = (1.0 - r, 1.0 - r * r, 1.0 - r.powi(4));
+    // exp(-gamma L) by run length L, the same values as computed one at a time (a run is longer
+    // than the table with probability (1 - p)^RUN_TABLE, 1e-9 at the paper's p).
+    let decay: Vec<f64> = (0..=RUN_TABLE.min(iterations))
+        .map(|l| (-gamma * l as f64).exp())
+        .collect();
+    // The moments' sums over up to MOMENT_BLOCK runs, added to the compensated sums at once.
+    let mut block = (0u64, 0.0f64, 0.0f64, 0.0f64);
+    let mut runs = 0;
     // ln E_j / gamma for the |v| edges.
     let lg: Vec<f64> = folded
         .as_ref()
@@ -389,18 +404,27 @@ pub fn simulate_fast(
         let l = extra.min(left - 1) + 1;
         left -= l;
         // Moments: sum_{k<L} r^{jk} = (1 - r^{jL}) / (1 - r^j).
-        if gamma == 0.0 {
-            let g2 = g * g;
-            moments.add_sums(l, g * l as f64, g2 * l as f64, g2 * g2 * l as f64);
+        let g2 = g * g;
+        let (s1, s2, s4) = if gamma == 0.0 {
+            (g * l as f64, g2 * l as f64, g2 * g2 * l as f64)
         } else {
-            let x = (-gamma * l as f64).exp();
-            let (x2, g2) = (x * x, g * g);
-            moments.add_sums(
-                l,
+            let x = decay
+                .get(l as usize)
+                .copied()
+                .unwrap_or_else(|| (-gamma * l as f64).exp());
+            let x2 = x * x;
+            (
                 g * (1.0 - x) / d1,
                 g2 * (1.0 - x2) / d2,
                 g2 * g2 * (1.0 - x2 * x2) / d4,
-            );
+            )
+        };
+        block = (block.0 + l, block.1 + s1, block.2 + s2, block.3 + s4);
+        runs += 1;
+        if runs == MOMENT_BLOCK || left == 0 {
+            moments.add_sums(block.0, block.1, block.2, block.3);
+            block = (0, 0.0, 0.0, 0.0);
+            runs = 0;
         }
         let Some(f) = &folded else {
             let mut v = g;
