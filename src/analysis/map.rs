@@ -26,7 +26,7 @@
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
-use rand_distr::StandardNormal;
+use rand_distr::{Exp1, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use super::histogram::{Axis, Histogram, Moments};
@@ -356,8 +356,8 @@ const RUN_TABLE: u64 = 2048;
 const MOMENT_BLOCK: u32 = 256;
 
 /// The fast simulator: between kicks the velocity is the geometric sequence g e^{-gamma k}, so it
-/// draws the kick g ~ N(0, 1) and the run length L (P(L = l) = p (1 - p)^{l - 1}, by inversion)
-/// and adds the run's counts bin by bin: the number of k >= 0 with g e^{-gamma k} >= x is
+/// draws the kick g ~ N(0, 1) and the run length L (P(L = l) = p (1 - p)^{l - 1}, from an
+/// exponential variate) and adds the run's counts bin by bin: the number of k >= 0 with g e^{-gamma k} >= x is
 /// K(x) = floor((ln|g| - ln x) / gamma) + 1, and |v|-bin [E_j, E_{j+1}) gets K(E_j) - K(E_{j+1})
 /// of the L values. Moments of the run in closed form (geometric sums). Statistically identical to
 /// [`simulate_plain`] (it consumes randomness differently); gamma = 0 gives runs of exactly
@@ -374,8 +374,9 @@ pub fn simulate_fast(
     let folded = Folded::new(&hist.axis);
     let r = (-gamma).exp();
     let inv_gamma = 1.0 / gamma;
-    // 1 / ln(1 - p) for the geometric inversion (p = 1: every iteration is a kick).
-    let inv_ln_q = if p < 1.0 { 1.0 / (1.0 - p).ln() } else { 0.0 };
+    // 1 / -ln(1 - p), the mean of the exponential variate that gives the run length (p = 1:
+    // every iteration is a kick).
+    let inv_rate = if p < 1.0 { -1.0 / (1.0 - p).ln() } else { 0.0 };
     let (d1, d2, d4) = (1.0 - r, 1.0 - r * r, 1.0 - r.powi(4));
     // exp(-gamma L) by run length L, the same values as computed one at a time (a run is longer
     // than the table with probability (1 - p)^RUN_TABLE, 1e-9 at the paper's p).
@@ -394,10 +395,11 @@ pub fn simulate_fast(
     let mut left = iterations;
     while left > 0 {
         let g: f64 = rng.sample(StandardNormal);
-        // Failures before the next kick: floor(ln U / ln(1 - p)), U in (0, 1].
-        let u = 1.0 - rng.random::<f64>();
+        // Failures before the next kick: floor(X / -ln(1 - p)) with X ~ Exp(1) is geometric,
+        // P(extra >= k) = P(X >= -k ln(1 - p)) = (1 - p)^k. The ziggurat draws X without a
+        // logarithm in all but its rare tail cases (inversion, ln U, cost a tenth of the run).
         let extra = if p < 1.0 {
-            (u.ln() * inv_ln_q) as u64
+            (rng.sample::<f64, _>(Exp1) * inv_rate) as u64
         } else {
             0
         };
