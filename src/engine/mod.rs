@@ -455,15 +455,20 @@ impl Simulation {
 
     /// State of particle `i` at the current time (a copy; the stored state stays lazy).
     pub fn state(&self, i: usize) -> ParticleState {
-        let p = &self.s.particles[i];
-        let (r, v) = self.flight(p, self.s.now);
-        ParticleState { r, v, w: p.w }
+        self.state_of(&self.s.particles[i])
     }
 
-    /// States of all particles at the current time.
+    /// States of all particles at the current time (a walk over the particles, without the
+    /// index checks of one `state` per particle: the band measurement takes 20 per cycle).
     pub fn snapshot(&self, out: &mut Vec<ParticleState>) {
         out.clear();
-        out.extend((0..self.s.particles.len()).map(|i| self.state(i)));
+        out.extend(self.s.particles.iter().map(|p| self.state_of(p)));
+    }
+
+    #[inline]
+    fn state_of(&self, p: &Particle) -> ParticleState {
+        let (r, v) = self.flight(p, self.s.now);
+        ParticleState { r, v, w: p.w }
     }
 
     #[inline]
