@@ -357,11 +357,12 @@ const MOMENT_BLOCK: u32 = 256;
 
 /// The fast simulator: between kicks the velocity is the geometric sequence g e^{-gamma k}, so it
 /// draws the kick g ~ N(0, 1) and the run length L (P(L = l) = p (1 - p)^{l - 1}, from an
-/// exponential variate) and adds the run's counts bin by bin: the number of k >= 0 with g e^{-gamma k} >= x is
-/// K(x) = floor((ln|g| - ln x) / gamma) + 1, and |v|-bin [E_j, E_{j+1}) gets K(E_j) - K(E_{j+1})
-/// of the L values. Moments of the run in closed form (geometric sums). Statistically identical to
-/// [`simulate_plain`] (it consumes randomness differently); gamma = 0 gives runs of exactly
-/// constant v. Axes other than a symmetric uniform one fall back to filling each value.
+/// exponential variate) and adds the run's counts bin by bin: the number of k >= 0 with
+/// g e^{-gamma k} >= x is K(x) = floor((ln|g| - ln x) / gamma) + 1, and |v|-bin [E_j, E_{j+1})
+/// gets K(E_j) - K(E_{j+1}) of the L values. Moments of the run in closed form (geometric sums).
+/// Statistically identical to [`simulate_plain`] (it consumes randomness differently); gamma = 0
+/// gives runs of exactly constant v. Axes other than a symmetric uniform one fall back to filling
+/// each value.
 pub fn simulate_fast(
     gamma: f64,
     p: f64,
