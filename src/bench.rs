@@ -337,12 +337,17 @@ pub fn bench(
     ];
     // The knobs take turns over rounds, and each row is its median run: the speed of these
     // shared machines drifts by 20-30 % within a minute, which with one run each made a row's
-    // rate depend on when it ran (the first rows of a run were the slowest).
+    // rate depend on when it ran (the first rows of a run were the slowest). Each round starts
+    // one knob further on, so that no knob always runs first or after the same one.
     let knob_rounds = if quick { 1 } else { KNOB_ROUNDS };
     let mut knob_runs: Vec<Vec<BenchRow>> = vec![Vec::new(); knobs.len()];
-    for _ in 0..knob_rounds {
-        for ((case, sets), runs) in knobs.iter().zip(&mut knob_runs) {
-            push(md_row(case, "monolayer", sets, mono, 0.0, true)?, runs);
+    for round in 0..knob_rounds {
+        for k in (0..knobs.len()).map(|k| (k + round) % knobs.len()) {
+            let (case, sets) = &knobs[k];
+            push(
+                md_row(case, "monolayer", sets, mono, 0.0, true)?,
+                &mut knob_runs[k],
+            );
         }
     }
     rows.extend(knob_runs.iter().map(|runs| median_run(runs)));
