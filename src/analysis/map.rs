@@ -381,9 +381,8 @@ pub fn simulate_fast(
     let (d1, d2, d4) = (1.0 - r, 1.0 - r * r, 1.0 - r.powi(4));
     // exp(-gamma L) by run length L, the same values as computed one at a time (a run is longer
     // than the table with probability (1 - p)^RUN_TABLE, 1e-9 at the paper's p).
-    let decay: Vec<f64> = (0..=RUN_TABLE.min(iterations))
-        .map(|l| (-gamma * l as f64).exp())
-        .collect();
+    let decay_of = |l: u64| (-gamma * l as f64).exp();
+    let decay: Vec<f64> = (0..=RUN_TABLE.min(iterations)).map(decay_of).collect();
     // The moments' sums over up to MOMENT_BLOCK runs, added to the compensated sums at once.
     let mut block = (0u64, 0.0f64, 0.0f64, 0.0f64);
     let mut runs = 0;
@@ -414,7 +413,7 @@ pub fn simulate_fast(
             let x = decay
                 .get(l as usize)
                 .copied()
-                .unwrap_or_else(|| (-gamma * l as f64).exp());
+                .unwrap_or_else(|| decay_of(l));
             let x2 = x * x;
             (
                 g * (1.0 - x) / d1,

@@ -846,19 +846,13 @@ impl Simulation {
     /// six runners-up instead of two: none either.)
     #[inline]
     fn prefetch_next(&mut self) {
-        for ev in self.queue.runners_up() {
-            if let Some(p) = self.s.particles.get(ev.i as usize) {
+        let ahead = self.queue.lookahead();
+        let runners_up = self.queue.runners_up().iter().map(|ev| ev.i);
+        for i in runners_up.chain(ahead) {
+            if let Some(p) = self.s.particles.get(i as usize) {
                 queue::prefetch(p);
                 queue::prefetch(&p.w);
             }
-        }
-        if let Some(p) = self
-            .queue
-            .lookahead()
-            .and_then(|j| self.s.particles.get(j as usize))
-        {
-            queue::prefetch(p);
-            queue::prefetch(&p.w);
         }
     }
 
@@ -989,15 +983,12 @@ impl Simulation {
         let rad = world.radius;
         let n = w.normal();
         let phase = self.phase(t);
-        // Only the bottom and the lid move with the box along their normal.
-        let z_box = if matches!(w, WallId::Bottom | WallId::Lid) {
-            self.z_box(t)
-        } else {
-            0.0
-        };
+        // The bottom and the lid move with the box along their normal; the others across it.
+        let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
+        let z_box = if side_or_end { 0.0 } else { self.z_box(t) };
         let gap = self.wall_gap(w, self.s.particles[i].r, z_box);
         self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
-        if matches!(w, WallId::Bottom | WallId::Lid) {
+        if !side_or_end {
             self.s.stats.max_plate_residual = self.s.stats.max_plate_residual.max(gap.abs());
         }
         let p = self.s.particles[i];
@@ -1007,7 +998,6 @@ impl Simulation {
             self.s.stats.max_correction = self.s.stats.max_correction.max(gap.abs());
             self.s.ledger.corrections.add(gap * world.gravity.dot(n));
         }
-        let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
         let wall_v = if side_or_end && !world.moving_wall_slip {
             DVec3::ZERO
         } else {
