@@ -84,7 +84,7 @@ impl Checkpoint {
             frame_rate,
             samples,
             engine: sim.save_state(),
-            schedule: *schedule,
+            schedule: schedule.clone(),
             observers: observers.iter().filter_map(|o| o.save()).collect(),
         }
     }

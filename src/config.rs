@@ -10,7 +10,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::engine::queue::QueueKind;
-use crate::physics::model::{RestitutionLaw, TcScope, TcTangential};
+use crate::physics::model::{RestitutionLaw, TcScope, TcTangential, TcWalls};
 
 /// Standard gravity, used as the time unit's reference when the scene has no gravity.
 pub const G_STANDARD: f64 = 9.80665;
@@ -36,8 +36,82 @@ pub enum WallSlip {
     Static,
 }
 
+/// Which model of the paper's simulations a run follows: the behaviour keys' defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Compat {
+    /// The model the paper states (default).
+    #[default]
+    None,
+    /// The model the 1998 Bizon et al. code implements as released (docs/physics.md, "The
+    /// 1998 code"): `tc_walls = always`, `tc_tangential_bottom = walton`,
+    /// `sidewall_slip = static`, `sidewall_spin = reversed`, `bottom_spin = reversed`.
+    Bizon1998,
+}
+
+impl Compat {
+    /// The behaviour keys this model sets, with their values (`None`: the key is unset).
+    pub fn preset(self) -> Vec<(&'static str, Option<toml::Value>)> {
+        let s = |v: &str| Some(toml::Value::String(v.to_string()));
+        match self {
+            Compat::None => vec![
+                ("tc_walls", s("window")),
+                ("tc_tangential_bottom", None),
+                ("sidewall_slip", s("moving")),
+                ("sidewall_spin", s("physical")),
+                ("bottom_spin", s("physical")),
+            ],
+            Compat::Bizon1998 => vec![
+                ("tc_walls", s("always")),
+                ("tc_tangential_bottom", s("walton")),
+                ("sidewall_slip", s("static")),
+                ("sidewall_spin", s("reversed")),
+                ("bottom_spin", s("reversed")),
+            ],
+        }
+    }
+}
+
+/// The sign of the spin coupling of wall friction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpinCoupling {
+    /// The contact point is at -R n from the centre, n the wall's inward normal (default).
+    #[default]
+    Physical,
+    /// The 1998 code's contact vector, +R n: friction turns the spin the wrong way.
+    Reversed,
+}
+
+impl SpinCoupling {
+    pub fn sign(self) -> f64 {
+        match self {
+            SpinCoupling::Physical => 1.0,
+            SpinCoupling::Reversed => -1.0,
+        }
+    }
+}
+
+/// How the band measurement estimates a ball's velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VelocityEstimator {
+    /// The ball's velocity at the sampling instant (default).
+    #[default]
+    Instantaneous,
+    /// As a camera measures it: the displacement between two frames `frame_interval` apart,
+    /// centred on the sampling instant, over the interval (the ball is in the band if its
+    /// centre is at the sampling instant).
+    Displacement,
+}
+
 fn enabled() -> bool {
     true
+}
+
+/// The paper's camera: 1000 frames per second.
+fn default_frame_interval() -> f64 {
+    1e-3
 }
 
 /// Every parameter of a scene. SI units unless stated; box sizes in diameters.
@@ -63,7 +137,19 @@ pub struct Params {
     pub tc: f64,
     pub tc_scope: TcScope,
     pub tc_tangential: TcTangential,
+    /// Keys added with `compat` default, when absent (older checkpoints and summaries), to
+    /// the behaviour the runs had then: the stated model.
+    #[serde(default)]
+    pub compat: Compat,
+    #[serde(default)]
+    pub tc_walls: TcWalls,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tc_tangential_bottom: Option<TcTangential>,
     pub sidewall_slip: WallSlip,
+    #[serde(default)]
+    pub sidewall_spin: SpinCoupling,
+    #[serde(default)]
+    pub bottom_spin: SpinCoupling,
     pub gravity: f64,
     pub tilt_deg: f64,
     pub tilt_azimuth_deg: f64,
@@ -101,6 +187,10 @@ pub struct Params {
     pub band_hi: f64,
     pub band_reference: BandReference,
     pub phases: u32,
+    #[serde(default)]
+    pub velocity_estimator: VelocityEstimator,
+    #[serde(default = "default_frame_interval")]
+    pub frame_interval: f64,
     pub warmup_cycles: u64,
     pub damping: f64,
     pub kick_probability: f64,
@@ -197,9 +287,41 @@ pub const KEYS: &[KeyDoc] = &[
         doc: "TC's tangential part: `smooth` (beta=-1), `rough` (beta=+1), `walton`",
     },
     KeyDoc {
+        key: "compat",
+        unit: "",
+        doc: "`none`: the model the paper states; `bizon1998`: the 1998 code's model (sets the \
+              defaults of tc_walls, tc_tangential_bottom, sidewall_slip, sidewall_spin, \
+              bottom_spin; a key given explicitly wins)",
+    },
+    KeyDoc {
+        key: "tc_walls",
+        unit: "",
+        doc: "TC at side walls, end walls and lid: `window` (like any collision) or `always` \
+              (every such collision elastic when TC is on; Walton's beta kept at side and end \
+              walls, beta=-1 at the lid: 1998 code)",
+    },
+    KeyDoc {
+        key: "tc_tangential_bottom",
+        unit: "",
+        doc: "TC's tangential part at the bottom: `smooth`, `rough`, `walton` (unset: as \
+              tc_tangential; 1998 code: walton)",
+    },
+    KeyDoc {
         key: "sidewall_slip",
         unit: "",
         doc: "slip at side/end walls: `moving` (includes the box velocity) or `static` (1998 code)",
+    },
+    KeyDoc {
+        key: "sidewall_spin",
+        unit: "",
+        doc: "spin coupling of friction at side walls, end walls and lid: `physical` or \
+              `reversed` (the 1998 code's contact vector)",
+    },
+    KeyDoc {
+        key: "bottom_spin",
+        unit: "",
+        doc: "spin coupling of friction at the bottom: `physical` or `reversed` (the 1998 code \
+              as released)",
     },
     KeyDoc {
         key: "gravity",
@@ -347,6 +469,18 @@ pub const KEYS: &[KeyDoc] = &[
         doc: "measurement samples per drive cycle",
     },
     KeyDoc {
+        key: "velocity_estimator",
+        unit: "",
+        doc: "band measurement's v: `instantaneous` or `displacement` (between two frames \
+              frame_interval apart, centred on the sample, as a camera)",
+    },
+    KeyDoc {
+        key: "frame_interval",
+        unit: "s",
+        doc: "time between the two frames of the displacement estimator (the paper's camera: \
+              1e-3)",
+    },
+    KeyDoc {
         key: "warmup_cycles",
         unit: "cycles",
         doc: "cycles before measurements start",
@@ -423,7 +557,12 @@ impl Params {
             tc: 3.7e-4,
             tc_scope: TcScope::All,
             tc_tangential: TcTangential::Smooth,
+            compat: Compat::None,
+            tc_walls: TcWalls::Window,
+            tc_tangential_bottom: None,
             sidewall_slip: WallSlip::Moving,
+            sidewall_spin: SpinCoupling::Physical,
+            bottom_spin: SpinCoupling::Physical,
             gravity: 9.81,
             tilt_deg: 0.0,
             tilt_azimuth_deg: 0.0,
@@ -452,6 +591,8 @@ impl Params {
             band_hi: 12.0,
             band_reference: BandReference::Mean,
             phases: 20,
+            velocity_estimator: VelocityEstimator::Instantaneous,
+            frame_interval: default_frame_interval(),
             warmup_cycles: 100,
             damping: 0.01,
             kick_probability: 0.01,
@@ -479,6 +620,27 @@ impl Params {
                 });
             }
             table.insert(key.clone(), value.clone());
+        }
+        // `compat` sets the defaults of its behaviour keys; a key given in the same overrides
+        // wins.
+        if let Some(value) = overrides.get("compat") {
+            let compat: Compat =
+                value
+                    .clone()
+                    .try_into()
+                    .map_err(|e: toml::de::Error| ConfigError::WrongType {
+                        key: "compat".into(),
+                        message: clean_toml_message(&e.to_string()),
+                    })?;
+            for (key, preset) in compat.preset() {
+                if overrides.contains_key(key) {
+                    continue;
+                }
+                match preset {
+                    Some(v) => table.insert(key.to_string(), v),
+                    None => table.remove(key),
+                };
+            }
         }
         // Deserialise key by key first so that a type error names its key.
         for (key, value) in overrides {
@@ -715,6 +877,27 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
     if p.phases == 0 {
         return Err(out_of_range("phases", p.phases, "at least 1"));
     }
+    if !(p.frame_interval.is_finite() && p.frame_interval > 0.0) {
+        return Err(out_of_range(
+            "frame_interval",
+            p.frame_interval,
+            "a finite number > 0 (seconds)",
+        ));
+    }
+    if p.frequency > 0.0 && p.frame_interval > 1.0 / p.frequency {
+        return Err(out_of_range(
+            "frame_interval",
+            p.frame_interval,
+            &format!("at most one drive period ({} s)", 1.0 / p.frequency),
+        ));
+    }
+    if p.tc_walls == TcWalls::Always && p.tc_scope == TcScope::Pairs {
+        return Err(out_of_range(
+            "tc_walls",
+            "\"always\"",
+            "`window` when tc_scope = \"pairs\" (TC then never touches a wall)",
+        ));
+    }
     finite_nonneg("damping", p.damping)?;
     if !(p.kick_probability.is_finite() && p.kick_probability > 0.0 && p.kick_probability <= 1.0) {
         return Err(out_of_range(
@@ -811,6 +994,7 @@ mod tests {
             restitution_wall: Some(1.0),
             mu_bottom: Some(0.1),
             beta0_wall: Some(0.2),
+            tc_tangential_bottom: Some(TcTangential::Walton),
             packing_fraction: Some(0.1),
             duration: Some(2.0),
             ..Params::paper()

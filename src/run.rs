@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::Params;
+use crate::config::{Params, VelocityEstimator};
 use crate::engine::{
     CollisionKind, CollisionRecord, ParticleState, SimError, SimTime, Simulation, Sink, Stats,
 };
@@ -30,6 +30,18 @@ pub struct Observation<'a> {
     /// Particle states, reduced units.
     pub states: &'a [ParticleState],
     pub stats: &'a Stats,
+    /// With the displacement estimator, a measurement sample comes with the frames before
+    /// and after it (delivered once the later frame is taken; `time` is the sample's).
+    pub displacement: Option<Displacement<'a>>,
+}
+
+/// The two frames of a displacement estimate, centred on a sample.
+#[derive(Clone, Copy)]
+pub struct Displacement<'a> {
+    pub before: &'a [ParticleState],
+    pub after: &'a [ParticleState],
+    /// Time between the two frames, reduced units.
+    pub interval: f64,
 }
 
 /// Something that watches a run: receives every collision and the scheduled observations.
@@ -217,12 +229,29 @@ pub fn run(
 
 /// Where a run is in its schedule of observations; saved in checkpoints so that a resumed run
 /// observes exactly what the uninterrupted run would have.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Schedule {
     /// Index of the next frame (frame k is at k / frame_rate).
     pub next_frame: u64,
     /// Next sampling phase: (cycle, phase index).
     pub next_sample: (u64, u64),
+    /// Displacement estimator: the next sample whose first frame is still to be taken.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub next_first_frame: Option<(u64, u64)>,
+    /// Displacement estimator: samples whose first frame is taken, in time order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub open: Vec<OpenSample>,
+}
+
+/// A sample of the displacement estimator waiting for its instant or its second frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OpenSample {
+    pub cycle: u64,
+    pub phase: u64,
+    pub before: Vec<ParticleState>,
+    /// The states at the sampling instant, once reached.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at: Option<Vec<ParticleState>>,
 }
 
 impl Schedule {
@@ -243,7 +272,33 @@ impl Schedule {
         Schedule {
             next_frame,
             next_sample: (now.cycle, j),
+            next_first_frame: None,
+            open: Vec::new(),
         }
+    }
+
+    /// Prepare for the displacement estimator with frames `half` (reduced) before and after
+    /// each sample: the first sample whose first frame is not before `now`.
+    fn start_displacement(&mut self, now: SimTime, period: f64, phases: u32, half: f64) {
+        if self.next_first_frame.is_some() || !self.open.is_empty() {
+            return; // resumed: the checkpoint holds where it was
+        }
+        let sample_period = period / phases as f64;
+        let mut k = self.next_sample;
+        loop {
+            if k.1 >= phases as u64 {
+                k = (k.0 + 1, 0);
+            }
+            let t = SimTime {
+                cycle: k.0,
+                tau: k.1 as f64 * sample_period,
+            };
+            if t.shifted(-half, period).is_some_and(|f| f >= now) {
+                break;
+            }
+            k.1 += 1;
+        }
+        self.next_first_frame = Some(k);
     }
 }
 
@@ -277,6 +332,16 @@ pub fn run_sim(
     };
     let mut sched =
         schedule.unwrap_or_else(|| Schedule::starting_at(sim.time(), period, frame_step, phases));
+    // Half the frame interval of the displacement estimator (reduced), if it is used.
+    let half = (opts.samples && setup.params.velocity_estimator == VelocityEstimator::Displacement)
+        .then(|| 0.5 * setup.params.frame_interval / t_unit);
+    if let Some(h) = half {
+        sched.start_displacement(sim.time(), period, phases, h);
+    }
+    let sample_time = |(cycle, j): (u64, u64)| SimTime {
+        cycle,
+        tau: j as f64 * sample_period,
+    };
     let collisions_at_start = sim.stats().total_collisions();
     let mut states = Vec::with_capacity(sim.len());
     let mut error = None;
@@ -288,10 +353,23 @@ pub fn run_sim(
         if sched.next_sample.1 >= phases as u64 {
             sched.next_sample = (sched.next_sample.0 + 1, 0);
         }
-        let sample_t = SimTime {
-            cycle: sched.next_sample.0,
-            tau: sched.next_sample.1 as f64 * sample_period,
-        };
+        let sample_t = sample_time(sched.next_sample);
+        // The displacement estimator's next first frame and next second frame.
+        let mut first_t = None;
+        let mut second_t = None;
+        if let Some(h) = half {
+            if let Some(k) = &mut sched.next_first_frame {
+                if k.1 >= phases as u64 {
+                    *k = (k.0 + 1, 0);
+                }
+                first_t = sample_time(*k).shifted(-h, period);
+            }
+            second_t = sched
+                .open
+                .first()
+                .filter(|o| o.at.is_some())
+                .and_then(|o| sample_time((o.cycle, o.phase)).shifted(h, period));
+        }
         let frame_abs = sched.next_frame as f64 * frame_step;
         let frame_t = if frame_abs.is_finite() {
             SimTime::from_absolute(frame_abs, period)
@@ -303,7 +381,16 @@ pub fn run_sim(
             tau: 0.0,
         };
         let mut target = end;
-        for cand in [sample_t, frame_t, boundary] {
+        for cand in [
+            Some(sample_t),
+            Some(frame_t),
+            Some(boundary),
+            first_t,
+            second_t,
+        ]
+        .into_iter()
+        .flatten()
+        {
             if cand < target {
                 target = cand;
             }
@@ -325,8 +412,70 @@ pub fn run_sim(
                 error = Some(e.to_string());
             }
         }
-        if is_sample || is_frame {
+        let is_first = first_t == Some(target);
+        let is_second = second_t == Some(target);
+        if is_sample || is_frame || is_first || is_second {
             sim.snapshot(&mut states);
+        }
+        if half.is_some() {
+            // Displacement estimator: the first frame opens a sample, its instant is kept,
+            // and the second frame delivers it.
+            if is_first {
+                if let Some(k) = sched.next_first_frame {
+                    sched.open.push(OpenSample {
+                        cycle: k.0,
+                        phase: k.1,
+                        before: states.clone(),
+                        at: None,
+                    });
+                    sched.next_first_frame = Some((k.0, k.1 + 1));
+                }
+            }
+            if is_sample {
+                let k = sched.next_sample;
+                if let Some(o) = sched
+                    .open
+                    .iter_mut()
+                    .find(|o| (o.cycle, o.phase) == k && o.at.is_none())
+                {
+                    o.at = Some(states.clone());
+                }
+            }
+            if is_frame {
+                let obs = Observation {
+                    time: target,
+                    time_s: target.absolute(period) * t_unit,
+                    frame: true,
+                    phase: None,
+                    states: &states,
+                    stats: sim.stats(),
+                    displacement: None,
+                };
+                for o in observers.iter_mut() {
+                    o.observe(&obs);
+                }
+            }
+            if is_second {
+                let done = sched.open.remove(0);
+                let at_t = sample_time((done.cycle, done.phase));
+                let obs = Observation {
+                    time: at_t,
+                    time_s: at_t.absolute(period) * t_unit,
+                    frame: false,
+                    phase: Some(done.phase as u32),
+                    states: done.at.as_deref().unwrap_or(&states),
+                    stats: sim.stats(),
+                    displacement: half.map(|h| Displacement {
+                        before: &done.before,
+                        after: &states,
+                        interval: 2.0 * h,
+                    }),
+                };
+                for o in observers.iter_mut() {
+                    o.observe(&obs);
+                }
+            }
+        } else if is_sample || is_frame {
             let obs = Observation {
                 time: target,
                 time_s: target.absolute(period) * t_unit,
@@ -334,6 +483,7 @@ pub fn run_sim(
                 phase: is_sample.then_some(sched.next_sample.1 as u32),
                 states: &states,
                 stats: sim.stats(),
+                displacement: None,
             };
             for o in observers.iter_mut() {
                 o.observe(&obs);

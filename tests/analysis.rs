@@ -389,6 +389,7 @@ fn drive(setup: &sidewall::scene::Setup, cycles: u64, observers: &mut [&mut dyn 
                 phase: Some(j),
                 states: &states,
                 stats: sim.stats(),
+                displacement: None,
             };
             for o in observers.iter_mut() {
                 o(Event::Observe(&obs));

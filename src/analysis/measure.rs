@@ -356,6 +356,17 @@ impl MeasurementResult {
             },
         });
         let sigma_x_err = jk(&|e| e.sigma_x);
+        let phase_variation = (self.source == Source::Md && total.phases.len() >= 2).then(|| {
+            let v = |k: usize| (full.variation[k], jk(&|e| e.variation[k]));
+            PhaseVariation {
+                density: v(0).0,
+                density_err: v(0).1,
+                sigma_x: v(1).0,
+                sigma_x_err: v(1).1,
+                kurtosis: v(2).0,
+                kurtosis_err: v(2).1,
+            }
+        });
         Ok(MeasurementSummary {
             source: self.source,
             samples: total.vx.count,
@@ -389,6 +400,7 @@ impl MeasurementResult {
             band,
             collision_rates,
             phases,
+            phase_variation,
             exact,
             histogram: full.dist.bins.clone(),
         })
@@ -447,6 +459,22 @@ struct Estimates {
     mean_count: f64,
     phase_count: Vec<f64>,
     phase_sigma: Vec<f64>,
+    variation: [f64; 3],
+}
+
+/// (max - min) / mean of the finite values (NaN if fewer than two).
+fn relative_range(values: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+    if v.len() < 2 {
+        return f64::NAN;
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    (hi - lo) / mean
 }
 
 fn estimate(
@@ -486,6 +514,15 @@ fn estimate(
             .map(|p| p.in_band as f64 / p.observations as f64)
             .collect(),
         phase_sigma: b.phases.iter().map(|p| p.vx.rms()).collect(),
+        variation: [
+            relative_range(
+                b.phases
+                    .iter()
+                    .map(|p| p.in_band as f64 / p.observations as f64),
+            ),
+            relative_range(b.phases.iter().map(|p| p.vx.rms())),
+            relative_range(b.phases.iter().map(|p| p.vx.kurtosis())),
+        ],
     })
 }
 
@@ -563,6 +600,22 @@ pub struct PhaseSummary {
     pub sigma_x_err: Option<f64>,
 }
 
+/// The variation of the band over the sampling phases, (max - min) / mean of the per-phase
+/// values (the paper: density and v_x distribution "change by less than 5 % during each
+/// cycle" in 11d < z < 12d). Each per-phase value carries noise, which adds to the range.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PhaseVariation {
+    /// Of the mean number of balls in the band.
+    pub density: f64,
+    pub density_err: Option<f64>,
+    /// Of sigma_x.
+    pub sigma_x: f64,
+    pub sigma_x_err: Option<f64>,
+    /// Of the kurtosis of v_x.
+    pub kurtosis: f64,
+    pub kurtosis_err: Option<f64>,
+}
+
 /// The map model's exact values, for comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MapExact {
@@ -617,6 +670,9 @@ pub struct MeasurementSummary {
     /// All collisions (anywhere, after warm-up) per particle per cycle, by kind name (MD).
     pub collision_rates: Option<BTreeMap<String, f64>>,
     pub phases: Vec<PhaseSummary>,
+    /// How much the band changes over a cycle (MD with at least two phases).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase_variation: Option<PhaseVariation>,
     pub exact: Option<MapExact>,
     /// The distribution of c = v_x / sigma_x with Poisson errors.
     pub histogram: Vec<DistBin>,
@@ -783,12 +839,18 @@ impl Observer for Measurement {
             b.phases.resize(j + 1, PhaseAcc::default());
         }
         let mut count = 0;
-        for s in obs.states {
+        for (k, s) in obs.states.iter().enumerate() {
             if s.r.z >= lo && s.r.z < hi {
-                b.vx_hist.fill(s.v.x);
-                b.vx.push(s.v.x);
-                b.vz.push(s.v.z);
-                b.phases[j].vx.push(s.v.x);
+                // The camera's estimate: the displacement between the two frames over their
+                // interval (the ball is in the band by its centre at the sampling instant).
+                let v = match &obs.displacement {
+                    Some(d) => (d.after[k].r - d.before[k].r) / d.interval,
+                    None => s.v,
+                };
+                b.vx_hist.fill(v.x);
+                b.vx.push(v.x);
+                b.vz.push(v.z);
+                b.phases[j].vx.push(v.x);
                 count += 1;
             }
         }

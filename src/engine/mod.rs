@@ -14,6 +14,7 @@
 //! newly adjacent cells are searched; the earliest contact with the others is the one the last
 //! search found (kept per particle), valid while its partner's count is unchanged.
 
+pub mod contact;
 pub mod grid;
 mod memory;
 pub mod queue;
@@ -24,10 +25,10 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::numeric::CompensatedSum;
-use crate::physics::collision::{self, Body, Outcome};
-use crate::physics::model::resolve;
+use crate::physics::collision::{self, Body};
 use crate::predict::plate::{Oscillator, Side};
 use crate::predict::{interval_exit, pair_time, quadratic_gap_time};
+use contact::WallContact;
 use grid::Grid;
 use queue::{EventKind, EventQueue};
 pub use sink::{CollisionRecord, SimTime, Sink};
@@ -908,19 +909,13 @@ impl Simulation {
         let dist = dr.length();
         self.s.stats.min_gap = self.s.stats.min_gap.min(dist - 2.0 * rad);
         let n = dr / dist;
-        let tc = self.world.tc.triggered(true, t, pi.t_coll.max(pj.t_coll));
-        let material = self.world.ball;
-        let (e_fixed, tangential) = resolve(&material, &self.world.tc, tc);
-        let mut a = Body { v: pi.v, w: pi.w };
-        let mut b = Body { v: pj.v, w: pj.w };
-        let law = material.restitution;
-        let out = collision::collide_pair(
-            &mut a,
-            &mut b,
+        let (a, b, out, tc) = contact::pair_contact(
+            &self.world,
+            Body { v: pi.v, w: pi.w },
+            Body { v: pj.v, w: pj.w },
             n,
-            rad,
-            |vn| e_fixed.unwrap_or_else(|| law.e(vn)),
-            tangential,
+            t,
+            pi.t_coll.max(pj.t_coll),
         );
         match out {
             Some(o) => {
@@ -999,58 +994,13 @@ impl Simulation {
             self.s.stats.max_correction = self.s.stats.max_correction.max(gap.abs());
             self.s.ledger.corrections.add(gap * world.gravity.dot(n));
         }
-        let wall_v = if side_or_end && !world.moving_wall_slip {
-            DVec3::ZERO
-        } else {
-            DVec3::new(0.0, 0.0, c.v_box(phase))
-        };
-        // The wall pushes the ball back if the gap's acceleration n.(g - a_wall) is negative.
-        // The box accelerates along z only, so only the bottom and the lid need a_wall.
-        let wall_a_n = if side_or_end {
-            0.0
-        } else {
-            n.z * c.a_box(phase)
-        };
-        let pushing = n.dot(world.gravity) - wall_a_n < 0.0;
-        let tc = world.tc.triggered(false, t, p.t_coll);
-        let material = if w == WallId::Bottom {
-            world.bottom
-        } else {
-            world.wall
-        };
-        let (e_fixed, tangential) = resolve(&material, &world.tc, tc);
-        let law = material.restitution;
-        let v_floor = world.v_floor;
-        let mut floored = false;
-        let e_of = |vn: f64| {
-            let e = e_fixed.unwrap_or_else(|| law.e(vn));
-            if pushing && e * vn < v_floor {
-                floored = true;
-                v_floor / vn
-            } else {
-                e
-            }
-        };
-        let mut a = Body { v: p.v, w: p.w };
-        let un = (p.v - wall_v).dot(n);
-        let out: Option<Outcome> = if un >= 0.0 && pushing && un < v_floor {
-            // Resting contact: the ball touches a wall that pushes it back (a ball lying on the
-            // plate while the plate accelerates upward faster than -g) but is not approaching,
-            // so there is no impulse and the same contact would be predicted again at once.
-            // Give it the minimum recoil speed along the normal, without friction; the energy
-            // this adds is booked in the ledger like any collisional change.
-            a.v += (v_floor - un) * n;
-            floored = true;
-            Some(Outcome {
-                e: 1.0,
-                beta: -1.0,
-                vn: 0.0,
-                slip: 0.0,
-                d_energy: 0.5 * (v_floor * v_floor - un * un),
-            })
-        } else {
-            collision::collide_wall(&mut a, n, wall_v, rad, e_of, tangential)
-        };
+        let WallContact {
+            body: a,
+            outcome: out,
+            tc,
+            floored,
+            wall_v,
+        } = contact::wall_contact(world, w, Body { v: p.v, w: p.w }, phase, t, p.t_coll);
         let q = &mut self.s.particles[i];
         q.r = r;
         match out {

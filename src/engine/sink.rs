@@ -20,6 +20,28 @@ impl SimTime {
     pub fn absolute(self, period: f64) -> f64 {
         self.cycle as f64 * period + self.tau
     }
+    /// This time shifted by `dt` (|dt| at most one period), kept within its period; `None`
+    /// before time zero.
+    pub fn shifted(self, dt: f64, period: f64) -> Option<SimTime> {
+        let tau = self.tau + dt;
+        if tau < 0.0 {
+            let cycle = self.cycle.checked_sub(1)?;
+            Some(SimTime {
+                cycle,
+                tau: tau + period,
+            })
+        } else if tau >= period {
+            Some(SimTime {
+                cycle: self.cycle + 1,
+                tau: tau - period,
+            })
+        } else {
+            Some(SimTime {
+                cycle: self.cycle,
+                tau,
+            })
+        }
+    }
     /// The SimTime of an absolute time.
     pub fn from_absolute(t: f64, period: f64) -> SimTime {
         let cycle = (t / period).floor().max(0.0);
@@ -70,5 +92,34 @@ impl<F: FnMut(&CollisionRecord)> Sink for F {
     #[inline]
     fn collision(&mut self, record: &CollisionRecord) {
         self(record)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SimTime;
+
+    #[test]
+    fn shifted_stays_within_the_period() {
+        let t = SimTime {
+            cycle: 3,
+            tau: 0.25,
+        };
+        assert_eq!(
+            t.shifted(-0.5, 1.0),
+            Some(SimTime {
+                cycle: 2,
+                tau: 0.75
+            })
+        );
+        assert_eq!(t.shifted(0.75, 1.0), Some(SimTime { cycle: 4, tau: 0.0 }));
+        assert_eq!(
+            t.shifted(0.5, 1.0),
+            Some(SimTime {
+                cycle: 3,
+                tau: 0.75
+            })
+        );
+        assert_eq!(SimTime::ZERO.shifted(-0.1, 1.0), None);
     }
 }

@@ -193,6 +193,11 @@ pub struct World {
     /// Whether the slip at side and end walls includes the box velocity (physical), or treats
     /// those walls as at rest (the rotating model of the 1998 Bizon et al. code).
     pub moving_wall_slip: bool,
+    /// +1, or -1 for the reversed spin coupling of friction at the side walls, end walls and lid
+    /// (the 1998 Bizon et al. code's contact vector).
+    pub wall_spin_sign: f64,
+    /// The same at the bottom.
+    pub bottom_spin_sign: f64,
     /// Whether particles collide with each other (false for single-particle scenes).
     pub pairs: bool,
     /// Cells are at least this many diameters wide.

@@ -78,44 +78,92 @@ pub enum TcTangential {
     Walton,
 }
 
+/// When TC may make a collision with a side wall, an end wall or the lid elastic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TcWalls {
+    /// Within `tc` of the ball's previous collision, like any collision (default).
+    #[default]
+    Window,
+    /// Always, whenever TC is on: the 1998 Bizon et al. code tests the window after it has
+    /// already moved the ball's clock to the collision, so the test always passes. Its side and
+    /// end walls then keep Walton's beta (with e = 1), its lid is smooth (beta = -1).
+    Always,
+}
+
+/// The kinds of contact TC treats differently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Contact {
+    Pair,
+    Bottom,
+    /// Side walls and end walls.
+    Side,
+    Lid,
+}
+
 /// The TC model: a collision within `tc` of a participant's previous collision is elastic.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TcModel {
     /// Contact duration t_c in reduced time; 0 switches TC off.
     pub tc: f64,
     pub scope: TcScope,
+    /// The tangential rule of TC-elastic pairs and lid contacts, and of the walls unless
+    /// overridden below.
     pub tangential: TcTangential,
+    /// The tangential rule of TC-elastic bottom contacts.
+    pub bottom_tangential: TcTangential,
+    pub walls: TcWalls,
 }
 
 impl TcModel {
-    /// Whether TC applies to a collision at time `t` whose participants last collided at `last`.
+    /// Whether TC applies to a contact of kind `contact` at time `t` whose participants last
+    /// collided at `last`.
     #[inline]
-    pub fn triggered(&self, is_pair: bool, t: f64, last: f64) -> bool {
-        self.tc > 0.0 && (is_pair || self.scope == TcScope::All) && t - last < self.tc
+    pub fn engaged(&self, contact: Contact, t: f64, last: f64) -> bool {
+        if self.tc <= 0.0 {
+            return false;
+        }
+        match contact {
+            Contact::Pair => t - last < self.tc,
+            _ if self.scope == TcScope::Pairs => false,
+            Contact::Side | Contact::Lid if self.walls == TcWalls::Always => true,
+            _ => t - last < self.tc,
+        }
+    }
+
+    /// The tangential rule of a TC-elastic contact of kind `contact`.
+    #[inline]
+    pub fn tangential_for(&self, contact: Contact) -> TcTangential {
+        match (contact, self.walls) {
+            (Contact::Side, TcWalls::Always) => TcTangential::Walton,
+            (Contact::Lid, TcWalls::Always) => TcTangential::Smooth,
+            (Contact::Bottom, _) => self.bottom_tangential,
+            _ => self.tangential,
+        }
     }
 }
 
 /// The (e, beta-rule) pair for one contact: TC-elastic or the material's own (physics.md §2.3).
 #[inline]
-pub fn resolve(material: &Material, tc: &TcModel, tc_engaged: bool) -> (Option<f64>, Tangential) {
+pub fn resolve(
+    material: &Material,
+    tc: &TcModel,
+    contact: Contact,
+    tc_engaged: bool,
+) -> (Option<f64>, Tangential) {
+    let walton = Tangential::Walton {
+        mu: material.mu,
+        beta0: material.beta0,
+    };
     if tc_engaged {
-        let tangential = match tc.tangential {
+        let tangential = match tc.tangential_for(contact) {
             TcTangential::Smooth => Tangential::Fixed(-1.0),
             TcTangential::Rough => Tangential::Fixed(1.0),
-            TcTangential::Walton => Tangential::Walton {
-                mu: material.mu,
-                beta0: material.beta0,
-            },
+            TcTangential::Walton => walton,
         };
         (Some(1.0), tangential)
     } else {
-        (
-            None,
-            Tangential::Walton {
-                mu: material.mu,
-                beta0: material.beta0,
-            },
-        )
+        (None, walton)
     }
 }
 
@@ -154,14 +202,64 @@ mod tests {
             tc: 0.03,
             scope: TcScope::Pairs,
             tangential: TcTangential::Smooth,
+            bottom_tangential: TcTangential::Smooth,
+            walls: TcWalls::Window,
         };
-        assert!(tc.triggered(true, 1.0, 0.98));
-        assert!(!tc.triggered(true, 1.0, 0.96));
-        assert!(
-            !tc.triggered(false, 1.0, 0.99),
-            "pairs-only scope ignores walls"
-        );
+        assert!(tc.engaged(Contact::Pair, 1.0, 0.98));
+        assert!(!tc.engaged(Contact::Pair, 1.0, 0.96));
+        for c in [Contact::Bottom, Contact::Side, Contact::Lid] {
+            assert!(!tc.engaged(c, 1.0, 0.99), "pairs-only scope ignores walls");
+        }
         let off = TcModel { tc: 0.0, ..tc };
-        assert!(!off.triggered(true, 1.0, 1.0));
+        assert!(!off.engaged(Contact::Pair, 1.0, 1.0));
+    }
+
+    /// The 1998 code's wall TC: side walls, end walls and the lid are elastic whatever the
+    /// clock says, with Walton's beta at side and end walls and beta = -1 at the lid; the bottom
+    /// keeps the window.
+    #[test]
+    fn tc_walls_always() {
+        let tc = TcModel {
+            tc: 0.03,
+            scope: TcScope::All,
+            tangential: TcTangential::Smooth,
+            bottom_tangential: TcTangential::Walton,
+            walls: TcWalls::Always,
+        };
+        assert!(tc.engaged(Contact::Side, 1.0, -1e300));
+        assert!(tc.engaged(Contact::Lid, 1.0, 0.0));
+        assert!(!tc.engaged(Contact::Bottom, 1.0, 0.5));
+        assert!(tc.engaged(Contact::Bottom, 1.0, 0.99));
+        assert!(!tc.engaged(Contact::Pair, 1.0, 0.5));
+        assert_eq!(tc.tangential_for(Contact::Side), TcTangential::Walton);
+        assert_eq!(tc.tangential_for(Contact::Lid), TcTangential::Smooth);
+        assert_eq!(tc.tangential_for(Contact::Bottom), TcTangential::Walton);
+        assert_eq!(tc.tangential_for(Contact::Pair), TcTangential::Smooth);
+        let material = Material {
+            restitution: Restitution {
+                e_min: 0.7,
+                law: RestitutionLaw::Velocity,
+                v_scale: 1.0,
+            },
+            mu: 0.2,
+            beta0: 0.35,
+        };
+        let (e, t) = resolve(&material, &tc, Contact::Side, true);
+        assert_eq!(e, Some(1.0));
+        assert_eq!(
+            t,
+            Tangential::Walton {
+                mu: 0.2,
+                beta0: 0.35
+            }
+        );
+        // TC off: nothing is elastic, whatever `walls` says.
+        let off = TcModel { tc: 0.0, ..tc };
+        assert!(!off.engaged(Contact::Side, 1.0, 0.0));
+        let pairs_only = TcModel {
+            scope: TcScope::Pairs,
+            ..tc
+        };
+        assert!(!pairs_only.engaged(Contact::Side, 1.0, 0.0));
     }
 }

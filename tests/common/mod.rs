@@ -4,7 +4,7 @@
 use sidewall::config::parse_set;
 use sidewall::engine::{Container, Walls, World};
 use sidewall::physics::model::{
-    Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential,
+    Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential, TcWalls,
 };
 use sidewall::run::{run, Observation, Observer, RunOptions, Summary};
 use sidewall::scene::{self, Setup};
@@ -98,6 +98,8 @@ pub fn bare_world(
             tc: 0.0,
             scope: TcScope::All,
             tangential: TcTangential::Smooth,
+            bottom_tangential: TcTangential::Smooth,
+            walls: TcWalls::Window,
         },
         v_floor: 0.0,
         max_event_rate: 1e9,
@@ -106,6 +108,8 @@ pub fn bare_world(
         plate_prefilter: true,
         plate_band_entry: true,
         moving_wall_slip: true,
+        wall_spin_sign: 1.0,
+        bottom_spin_sign: 1.0,
         pairs,
         cell_factor: 1.0,
         crossing_new_cells: true,
