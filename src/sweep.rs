@@ -38,6 +38,9 @@ use crate::config::{parse_set, ConfigError};
 use crate::run::{run, Observer, RunOptions, Summary};
 use crate::scene::{self, SceneKind, Setup};
 
+/// The table column naming a run's [`Variant`].
+pub const VARIANT_KEY: &str = "variant";
+
 /// Version of the output directory layout.
 pub const FORMAT_VERSION: u32 = 1;
 
@@ -80,6 +83,13 @@ fn io_err(action: &'static str, path: &Path, e: impl std::fmt::Display) -> Sweep
         path: path.display().to_string(),
         message: e.to_string(),
     }
+}
+
+/// A named group of overrides, applied after the fixed ones and before the varied keys.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Variant {
+    pub name: String,
+    pub set: Vec<(String, toml::Value)>,
 }
 
 /// One varied key and its values, in the order given.
@@ -157,6 +167,10 @@ pub struct SweepSpec {
     /// Fixed overrides (`--set`), in the order given.
     pub set: Vec<(String, toml::Value)>,
     pub vary: Vec<Vary>,
+    /// Named groups of overrides crossed with `vary` (the first, slowest, factor; the name is
+    /// the table's `variant` column). Empty: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub variants: Vec<Variant>,
     /// Seeds (default: the scene's seed).
     pub seeds: Vec<u64>,
     /// Run length in cycles, including the warm-up (default: the scene's).
@@ -174,6 +188,7 @@ impl SweepSpec {
             scene: scene.to_string(),
             set: Vec::new(),
             vary: Vec::new(),
+            variants: Vec::new(),
             seeds: Vec::new(),
             cycles: None,
             duration: None,
@@ -262,8 +277,33 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
             "--cycles/--duration: the map scene's length is `iterations` (use --set iterations=N or --vary iterations=...)".into(),
         ));
     }
-    // Cartesian product, first key slowest.
-    let mut points: Vec<Vec<(String, toml::Value)>> = vec![Vec::new()];
+    for (i, v) in spec.variants.iter().enumerate() {
+        if spec.variants[..i].iter().any(|w| w.name == v.name) {
+            return Err(SweepError::Invalid(format!(
+                "variant `{}` is given twice",
+                v.name
+            )));
+        }
+        if let Some((k, _)) = v
+            .set
+            .iter()
+            .find(|(k, _)| spec.vary.iter().any(|w| &w.key == k))
+        {
+            return Err(SweepError::Vary {
+                key: k.clone(),
+                message: format!("also set by variant `{}`", v.name),
+            });
+        }
+    }
+    // Cartesian product, variants first, then the first key slowest.
+    let mut points: Vec<Vec<(String, toml::Value)>> = if spec.variants.is_empty() {
+        vec![Vec::new()]
+    } else {
+        spec.variants
+            .iter()
+            .map(|v| vec![(VARIANT_KEY.to_string(), toml::Value::String(v.name.clone()))])
+            .collect()
+    };
     for v in &spec.vary {
         let mut next = Vec::with_capacity(points.len() * v.values.len());
         for p in &points {
@@ -281,7 +321,19 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
             let index = runs.len();
             let mut t = fixed.clone();
             for (k, v) in &values {
-                t.insert(k.clone(), v.clone());
+                if k == VARIANT_KEY {
+                    let name = v.as_str().unwrap_or_default();
+                    for (vk, vv) in spec
+                        .variants
+                        .iter()
+                        .filter(|w| w.name == name)
+                        .flat_map(|w| &w.set)
+                    {
+                        t.insert(vk.clone(), vv.clone());
+                    }
+                } else {
+                    t.insert(k.clone(), v.clone());
+                }
             }
             // Checked above to fit an i64.
             t.insert("seed".into(), toml::Value::Integer(seed as i64));
@@ -432,7 +484,11 @@ pub struct SweepTable {
 pub fn table(manifest: &Manifest, records: &[RunRecord]) -> SweepTable {
     let mut recs: Vec<&RunRecord> = records.iter().collect();
     recs.sort_by_key(|r| r.index);
-    let keys: Vec<String> = manifest.spec.vary.iter().map(|v| v.key.clone()).collect();
+    let keys: Vec<String> = (!manifest.spec.variants.is_empty())
+        .then(|| VARIANT_KEY.to_string())
+        .into_iter()
+        .chain(manifest.spec.vary.iter().map(|v| v.key.clone()))
+        .collect();
     let have: Vec<usize> = recs.iter().map(|r| r.index).collect();
     let missing = (0..manifest.runs_total)
         .filter(|i| have.binary_search(i).is_err())

@@ -473,3 +473,53 @@ fn md_measurement_runs_and_shards_merge_exactly() {
     let rates = s.collision_rates.unwrap();
     assert!(rates["ball_bottom"] > 0.0);
 }
+
+/// The displacement estimator: with frames 1 ns apart it gives back the instantaneous v_x (a
+/// ball's v_x changes only at collisions, which almost never fall between two such frames), the
+/// same balls are sampled (membership by the centre at the sampling instant), and with the
+/// camera's 1 ms it measures a different, time-averaged velocity.
+#[test]
+fn displacement_estimator_is_the_instantaneous_velocity_in_the_limit() {
+    let measure = |sets: &[&str]| {
+        let mut sets = sets.to_vec();
+        sets.push("warmup_cycles=10");
+        let s = common_setup("monolayer", &sets);
+        let cycles = 60;
+        let mut m = Measurement::new(&s, &MeasureOptions::for_run(&s, cycles, 5)).unwrap();
+        let opts = sidewall::run::RunOptions {
+            samples: true,
+            ..sidewall::run::RunOptions::new(cycles as f64 / s.params.frequency)
+        };
+        let sum = sidewall::run::run(&s, &opts, &mut [&mut m]).unwrap();
+        assert!(sum.error.is_none());
+        m.into_result().summary().unwrap()
+    };
+    let inst = measure(&[]);
+    let tiny = measure(&["velocity_estimator=displacement", "frame_interval=1e-9"]);
+    let camera = measure(&["velocity_estimator=displacement"]);
+    assert_eq!(tiny.samples, inst.samples);
+    assert_eq!(camera.samples, inst.samples);
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    assert!(
+        rel(tiny.sigma_x, inst.sigma_x) < 1e-5,
+        "{} vs {}",
+        tiny.sigma_x,
+        inst.sigma_x
+    );
+    assert!(
+        rel(camera.sigma_x, inst.sigma_x) > 1e-3,
+        "{} vs {}",
+        camera.sigma_x,
+        inst.sigma_x
+    );
+}
+
+fn common_setup(name: &str, sets: &[&str]) -> sidewall::scene::Setup {
+    let info = find(name).unwrap();
+    let mut t = toml::Table::new();
+    for s in sets {
+        let (k, v) = sidewall::config::parse_set(s).unwrap();
+        t.insert(k, v);
+    }
+    build(info, &(info.defaults)().with_overrides(&t).unwrap()).unwrap()
+}

@@ -135,3 +135,74 @@ fn engine_state_with_a_grid_for_other_particles_is_refused() {
     let saved = serde_json::from_value(serde_json::to_value(sim.save_state()).unwrap()).unwrap();
     assert!(Simulation::restore(s.world, saved).is_ok());
 }
+
+/// With the displacement estimator a sample waits for its second frame; a checkpoint taken while
+/// samples are open keeps them, so the resumed run measures exactly what the uninterrupted one
+/// does.
+#[test]
+fn open_displacement_samples_survive_a_checkpoint() {
+    use sidewall::analysis::{MeasureOptions, Measurement};
+    let s = setup(
+        "monolayer",
+        &["velocity_estimator=displacement", "warmup_cycles=2"],
+    );
+    let cycles = 20;
+    let duration = 2.0 * cycles as f64 / s.params.frequency;
+    let mopts = MeasureOptions::for_run(&s, 2 * cycles, 4);
+    let with_samples = |mut o: sidewall::run::RunOptions| {
+        o.samples = true;
+        o
+    };
+    let mut full_m = Measurement::new(&s, &mopts).unwrap();
+    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let full_opts = with_samples(options(duration, 0.0));
+    let full = run_sim(&s, &mut sim, None, &full_opts, &mut [&mut full_m], None);
+    assert!(full.error.is_none(), "{:?}", full.error);
+
+    let path = std::env::temp_dir().join(format!("sidewall-ckpt-disp-{}.toml", std::process::id()));
+    let mut half_opts = with_samples(options(duration, 0.0));
+    half_opts.checkpoint_every = cycles;
+    let stop = half_opts.stop.clone();
+    let mut open_at_checkpoint = 0;
+    let mut write = |sim: &Simulation, sched: &Schedule, obs: &[&mut dyn Observer]| {
+        // The first checkpoint comes at the start (cycle 0); stop after the one half way.
+        if sim.time().cycle < cycles {
+            return Ok(());
+        }
+        open_at_checkpoint = sched.open.len();
+        Checkpoint::capture(&s, sim, sched, obs, duration, 0.0, true)
+            .write(&path)
+            .map_err(|e| e.to_string())?;
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        Ok(())
+    };
+    let mut first_m = Measurement::new(&s, &mopts).unwrap();
+    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let half = run_sim(
+        &s,
+        &mut sim,
+        None,
+        &half_opts,
+        &mut [&mut first_m],
+        Some(&mut write),
+    );
+    assert!(half.interrupted);
+    assert!(
+        open_at_checkpoint > 0,
+        "the checkpoint at a cycle boundary should hold the sample whose first frame came before it"
+    );
+    let cp = Checkpoint::read(&path).unwrap();
+    let mut second_m = Measurement::new(&s, &mopts).unwrap();
+    let (s2, mut sim2, sched) = cp.resume(&path, &mut [&mut second_m]).unwrap();
+    let resumed = run_sim(
+        &s2,
+        &mut sim2,
+        Some(sched),
+        &full_opts,
+        &mut [&mut second_m],
+        None,
+    );
+    assert!(resumed.error.is_none(), "{:?}", resumed.error);
+    assert_eq!(second_m.result(), full_m.result());
+    let _ = std::fs::remove_file(&path);
+}

@@ -265,3 +265,53 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// Variants: named groups of overrides crossed with the varied keys, first and slowest; each
+/// run gets its variant's keys (here `compat`, which sets its behaviour keys), the table a
+/// `variant` column, and a variant may not set a varied key.
+#[test]
+fn variants_cross_the_varied_keys() {
+    let mut spec = tiny_spec();
+    spec.seeds = vec![1];
+    spec.variants = vec![
+        sweep::Variant {
+            name: "stated".into(),
+            set: vec![],
+        },
+        sweep::Variant {
+            name: "bizon1998".into(),
+            set: vec![("compat".into(), toml::Value::String("bizon1998".into()))],
+        },
+    ];
+    let runs = sweep::plan(&spec).unwrap();
+    assert_eq!(runs.len(), 4);
+    let variant_of = |r: &sweep::PlannedRun| r.values[0].1.as_str().unwrap().to_string();
+    assert_eq!(
+        runs.iter().map(variant_of).collect::<Vec<_>>(),
+        ["stated", "stated", "bizon1998", "bizon1998"]
+    );
+    assert_eq!(runs[0].setup.params.compat, sidewall::config::Compat::None);
+    assert_eq!(
+        runs[2].setup.params.compat,
+        sidewall::config::Compat::Bizon1998
+    );
+    assert_eq!(
+        runs[3].setup.params.sidewall_slip,
+        sidewall::config::WallSlip::Static
+    );
+    assert_eq!(runs[3].setup.params.mu_wall, 0.2);
+    let dir = tmp("variants");
+    sweep::prepare_dir(&dir, false).unwrap();
+    let out = sweep::run_sweep(&spec, &dir, &exec(None), &|_: &str| {}).unwrap();
+    assert_eq!(out.table.keys, ["variant", "mu_wall"]);
+    assert_eq!(out.table.rows.len(), 4);
+    assert!(out.table.to_csv().starts_with("scene,variant,mu_wall,"));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let mut clash = tiny_spec();
+    clash.variants = vec![sweep::Variant {
+        name: "x".into(),
+        set: vec![("mu_wall".into(), toml::Value::Float(0.1))],
+    }];
+    assert!(sweep::plan(&clash).is_err());
+}
