@@ -32,7 +32,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::map::{run_map, MapMethod, MapParams};
-use crate::analysis::measure::FitSummary;
+use crate::analysis::measure::{FitSummary, PhaseVariation};
 use crate::analysis::{AnalysisError, MeasureOptions, Measurement, MeasurementResult};
 use crate::config::{parse_set, ConfigError};
 use crate::run::{run, Observer, RunOptions, Summary};
@@ -445,6 +445,9 @@ pub struct SweepRow {
     pub wall_ball_ratio_err: Option<f64>,
     /// The same per ball (wall_ball_ratio / 2).
     pub wall_ball_ratio_per_ball: Option<f64>,
+    /// How much the band changes over the phases of a cycle (MD).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase_variation: Option<PhaseVariation>,
     /// Map model: exact P(0) sigma and kurtosis, for comparison.
     pub exact_p0_sigma: Option<f64>,
     pub exact_kurtosis: Option<f64>,
@@ -547,6 +550,7 @@ fn row_of(scene: &str, runs: &[&RunRecord]) -> (SweepRow, Option<MeasurementResu
         wall_ball_ratio: None,
         wall_ball_ratio_err: None,
         wall_ball_ratio_per_ball: None,
+        phase_variation: None,
         exact_p0_sigma: None,
         exact_kurtosis: None,
         collisions,
@@ -587,6 +591,7 @@ fn row_of(scene: &str, runs: &[&RunRecord]) -> (SweepRow, Option<MeasurementResu
             row.wall_ball_ratio = s.wall_ball_ratio;
             row.wall_ball_ratio_err = s.wall_ball_ratio_err;
             row.wall_ball_ratio_per_ball = s.wall_ball_ratio_per_ball;
+            row.phase_variation = s.phase_variation;
             row.exact_p0_sigma = s.exact.map(|e| e.p0_sigma);
             row.exact_kurtosis = s.exact.map(|e| e.kurtosis);
             if row.error.is_none() {

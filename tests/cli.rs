@@ -153,6 +153,33 @@ fn bad_inputs() -> Vec<(Vec<String>, &'static str)> {
             "cannot read scene file",
         ),
         (
+            s(&["run", "monolayer", "--set", "compat=bizon"]),
+            "`compat`",
+        ),
+        (
+            s(&[
+                "run",
+                "monolayer",
+                "--set",
+                "tc_walls=always",
+                "--set",
+                "tc_scope=pairs",
+            ]),
+            "`tc_walls`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "frame_interval=0"]),
+            "`frame_interval`",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "frame_interval=0.5"]),
+            "at most one drive period",
+        ),
+        (
+            s(&["run", "monolayer", "--set", "velocity_estimator=camera"]),
+            "`velocity_estimator`",
+        ),
+        (
             s(&[
                 "run",
                 "monolayer",
@@ -260,6 +287,50 @@ fn good_runs_write_their_summary() {
     for name in ["monolayer", "single", "plate", "cooling"] {
         assert!(String::from_utf8_lossy(&scenes.stdout).contains(name));
     }
+}
+
+/// The 1998 code's model from the command line: `compat` sets its keys, and with its wall TC
+/// every side-wall, end-wall and lid collision is one that TC made elastic.
+#[test]
+fn the_bizon1998_model_runs_from_the_command_line() {
+    let out_path = tmp("bizon.json");
+    let out = bin()
+        .args([
+            "run",
+            "monolayer",
+            "--set",
+            "compat=bizon1998",
+            "--set",
+            "mu_wall=0.075",
+            "--cycles",
+            "150",
+            "--no-record",
+            "--quiet",
+            "--force",
+            "--summary",
+        ])
+        .arg(&out_path)
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
+    let p = &v["parameters"];
+    assert_eq!(p["compat"], "bizon1998");
+    assert_eq!(p["mu_wall"], 0.075);
+    assert_eq!(p["tc_walls"], "always");
+    assert_eq!(p["sidewall_spin"], "reversed");
+    let e = &v["events"];
+    let n = |k: &str| e[k].as_u64().unwrap();
+    assert!(n("ball_sidewall") > 1000);
+    assert!(
+        n("tc_elastic") >= n("ball_sidewall") + n("ball_endwall") + n("ball_lid"),
+        "{e}"
+    );
+    assert!(v["energy_ledger_max_rel_error"].as_f64().unwrap() < 1e-9);
+    assert!(v["measurement"]["phase_variation"]["sigma_x"]
+        .as_f64()
+        .is_some());
 }
 
 /// SIGINT during a run: exit 130, the summary says interrupted, the recording and a checkpoint

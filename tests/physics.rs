@@ -256,6 +256,24 @@ fn elastic_rough_conserves_energy() {
     conservation_check(&sets, 1_000_000, 1e-10);
 }
 
+/// The 1998 code's reversed spin coupling at every wall keeps a perfectly rough elastic gas
+/// conservative (it is the physical operator on the opposite spin), and its wall TC with an
+/// elastic gas changes nothing but the tangential rule.
+#[test]
+fn reversed_spin_coupling_conserves_energy_in_the_elastic_rough_limit() {
+    let mut sets = ELASTIC.to_vec();
+    sets.extend([
+        "mu_ball=1e9",
+        "mu_wall=1e9",
+        "beta0=1",
+        "initial_spin_rms=100",
+        "sidewall_spin=reversed",
+        "bottom_spin=reversed",
+        "sidewall_slip=static",
+    ]);
+    conservation_check(&sets, 50_000, 1e-11);
+}
+
 /// Quick version of the conservation checks for a developer's `cargo test`.
 #[test]
 fn elastic_limits_quick() {
@@ -349,16 +367,20 @@ fn rough_spheres_cooling_ratio() {
 #[test]
 #[ignore]
 fn monolayer_thousand_cycles() {
-    let s = setup("monolayer", &[]);
-    let sum = run_ok(&s, &options(20.0, 0.0), &mut []);
-    assert!(sum.min_gap_d > -1e-9, "min gap {}", sum.min_gap_d);
-    assert_eq!(sum.escapes, 0);
-    assert!(
-        sum.energy_ledger_max_rel_error < 1e-8,
-        "ledger {}",
-        sum.energy_ledger_max_rel_error
-    );
-    assert!(sum.events.ball_ball > 0 && sum.events.ball_sidewall > 0 && sum.events.ball_bottom > 0);
+    for sets in [&[][..], &["compat=bizon1998", "mu_wall=0.2"][..]] {
+        let s = setup("monolayer", sets);
+        let sum = run_ok(&s, &options(20.0, 0.0), &mut []);
+        assert!(sum.min_gap_d > -1e-9, "{sets:?}: min gap {}", sum.min_gap_d);
+        assert_eq!(sum.escapes, 0);
+        assert!(
+            sum.energy_ledger_max_rel_error < 1e-8,
+            "{sets:?}: ledger {}",
+            sum.energy_ledger_max_rel_error
+        );
+        assert!(
+            sum.events.ball_ball > 0 && sum.events.ball_sidewall > 0 && sum.events.ball_bottom > 0
+        );
+    }
 }
 
 /// Same seed, same build: bitwise identical summaries (but the timings) and collision streams.

@@ -183,6 +183,10 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
         "fig1.png",
         "fig2.svg",
         "fig2.png",
+        "fig1_bizon1998.svg",
+        "fig1_bizon1998.png",
+        "fig2_bizon1998.svg",
+        "fig2_bizon1998.png",
         "fig3.svg",
         "fig3.png",
         "fig4.svg",
@@ -203,7 +207,23 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
     let runs = results["runs"].as_array().unwrap();
-    assert_eq!(runs.len(), 7);
+    assert_eq!(
+        runs.len(),
+        11,
+        "both models at four mu_w, and the map at three gammas"
+    );
+    for r in runs.iter().filter(|r| r["scene"] == "monolayer") {
+        let compat = &r["switches"]["compat"];
+        let want = if r["variant"] == "bizon1998" {
+            "bizon1998"
+        } else {
+            "none"
+        };
+        assert_eq!(compat, want, "run {r}");
+        assert!(!r["switches"]["tc_walls"].is_null());
+    }
+    let ablation = results["ablation"].as_array().unwrap();
+    assert_eq!(ablation.len(), 14 * 3);
     for r in runs {
         for k in [
             "scene", "cycles", "samples", "sigma_x", "p0_sigma", "kurtosis", "fit",
@@ -215,7 +235,9 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
         }
     }
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    assert!(report.contains("Wall time") && report.contains("| quantity | paper | ours |"));
+    assert!(report.contains("Wall time"));
+    assert!(report.contains("| quantity | paper | stated model | agrees | bizon1998 | agrees |"));
+    assert!(report.contains("## Ablation"));
 
     let sig = |x: Option<f64>, e: Option<f64>| (x.unwrap(), e.unwrap());
     // Map model (exactly solvable): gamma = 0 Gaussian, gamma > 0 peaked with fat tails.
@@ -254,6 +276,13 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
             );
         }
         assert!(r.wall_ball_ratio_per_ball.unwrap() > 1.0);
+        if r.values["variant"] == "bizon1998" {
+            // The 1998 code's elastic side walls: the balls keep their v_y and hit the
+            // sidewalls 2-4 times as often as other balls (the paper: "three times").
+            assert!(r.wall_ball_ratio_per_ball.unwrap() > 2.0, "mu_w = {mu}");
+        } else {
+            assert!(r.wall_ball_ratio_per_ball.unwrap() < 2.0, "mu_w = {mu}");
+        }
         if mu == 0.0 {
             let f = r.fit.unwrap();
             assert!(
@@ -263,6 +292,18 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
             );
         }
     }
+    // The paper's central statement holds in the 1998 model: the peak grows with mu_w.
+    let p0 = |v: &str, mu: f64| {
+        let r = out
+            .md
+            .rows
+            .iter()
+            .find(|r| r.values["variant"] == v && r.values["mu_wall"].as_f64() == Some(mu))
+            .unwrap();
+        sig(r.p0_sigma, r.p0_sigma_err)
+    };
+    let ((hi, hie), (lo, loe)) = (p0("bizon1998", 0.2), p0("bizon1998", 0.0));
+    assert!(hi - lo > 3.0 * hie.hypot(loe), "bizon1998: {hi} vs {lo}");
     let _ = std::fs::remove_dir_all(dir);
 }
 
