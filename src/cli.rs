@@ -52,8 +52,8 @@ pub struct OutputArgs {
     /// Recording to write (default: recordings/SCENE-seedSEED.rrd).
     #[arg(long, value_name = "PATH.rrd")]
     pub out: Option<PathBuf>,
-    /// Do not write a recording.
-    #[arg(long, conflicts_with_all = ["out", "connect"])]
+    /// Do not write a recording (with --connect: stream to the viewer only).
+    #[arg(long, conflicts_with = "out")]
     pub no_record: bool,
     /// Recorded frames per simulated second.
     #[arg(

@@ -383,7 +383,13 @@ fn execute(
         };
     }
     let recorded = recorder.map(|r| r.finish(&summary));
+    if let Some(Ok(stats)) = &recorded {
+        summary.live_stream = stats.live.clone();
+    }
     let code = report(&summary, o.summary.as_deref())?;
+    // Streaming only, and the stream failed: nothing the run was asked to keep was kept.
+    let live_only_failed =
+        recording.is_none() && summary.live_stream.as_ref().is_some_and(|l| !l.delivered);
     match recorded {
         Some(Err(e)) => {
             eprintln!("error: {e}");
@@ -398,6 +404,9 @@ fn execute(
                     stats.events_logged,
                     stats.bytes as f64 / 1e6
                 );
+            }
+            if live_only_failed && code == ExitCode::SUCCESS {
+                return Ok(ExitCode::FAILURE);
             }
             Ok(code)
         }

@@ -179,6 +179,23 @@ pub struct Diagnostics {
     pub energy_ledger_final_rel_error: f64,
 }
 
+/// What a live stream to a viewer (`--connect`) delivered.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LiveStream {
+    /// The viewer's address.
+    pub url: String,
+    /// Whether everything reached the viewer (the stream ended with a successful flush).
+    pub delivered: bool,
+    /// Whether a viewer accepted the connection at all.
+    pub connected: bool,
+    /// Why the stream was given up, if it was (the run and the file went on without it).
+    pub error: Option<String>,
+    /// Messages (chunks of frames or collisions) handed to the connection.
+    pub messages_sent: u64,
+    /// Messages dropped after the stream was given up.
+    pub messages_dropped: u64,
+}
+
 /// The JSON summary of a run (schema documented in the README).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -203,6 +220,9 @@ pub struct Summary {
     /// The band measurement (`analysis::MeasurementSummary`), for scenes that measure.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub measurement: Option<serde_json::Value>,
+    /// The live stream to a viewer, when one was asked for (`--connect`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub live_stream: Option<LiveStream>,
 }
 
 impl Summary {
@@ -592,5 +612,6 @@ pub fn run_sim(
         },
         final_state,
         measurement: None,
+        live_stream: None,
     }
 }

@@ -248,6 +248,37 @@ fn monolayer_recording_matches_the_simulator() {
     let _ = std::fs::remove_file(out);
 }
 
+/// Every collision row has its own nanosecond of `sim_time`, so that readers that merge rows of
+/// equal time (the Python SDK's dataframe on `sim_time`) keep them all. The monolayer's first
+/// 200 cycles (seed 1) hold two collisions 0.17 ns apart that round to the same nanosecond
+/// (issue 17); the later one is placed 1 ns later, its exact time kept in `t`.
+#[test]
+fn collision_rows_have_distinct_times() {
+    let (out, summary, _, _) = record("monolayer", 200.0 / 50.0, 50.0, 0, None);
+    let rec = Recording::open(&out).unwrap();
+    let ns = rec.event_times_ns();
+    assert_eq!(ns.len() as u64, summary.collisions);
+    assert!(ns.windows(2).all(|w| w[0] < w[1]), "two rows share a time");
+    let events = rec.events().unwrap();
+    let moved = events
+        .iter()
+        .zip(&ns)
+        .filter(|(e, &t)| (e.t * 1e9).round() as i64 != t)
+        .count();
+    assert!(
+        moved >= 1,
+        "the run should hold a collision that needed moving"
+    );
+    assert!(moved < 10, "{moved} rows moved");
+    for (e, &t) in events.iter().zip(&ns) {
+        assert!(
+            (t as f64 - e.t * 1e9).abs() <= 2.0,
+            "a row far from its time"
+        );
+    }
+    let _ = std::fs::remove_file(out);
+}
+
 #[test]
 fn interrupted_recording_is_readable_and_complete_so_far() {
     let rate = 1000.0;

@@ -15,15 +15,16 @@ use rerun::sink::LogSink;
 use rerun::{
     AnnotationContext, Arrows3D, BarChart, Boxes3D, Color, ComponentDescriptor, FillMode, Points3D,
     RecordingStream, RecordingStreamBuilder, Rgba32, Scalars, SerializedComponentBatch,
-    SeriesLines, SeriesPoints, TextDocument, TimeColumn,
+    SeriesLines, SeriesPoints, TextDocument, TimeColumn, Transform3D,
 };
 
 use super::histogram::{BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
+use super::live::LiveSink;
 use super::sink::RrdFileSink;
 use super::{paths, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE};
 use super::{SpareSenders, Summary, HISTOGRAM_INTERVAL_S, SPIN_EVERY};
 use crate::config::BandReference;
-use crate::engine::{CollisionKind, CollisionRecord, Container, WallId};
+use crate::engine::{CollisionKind, CollisionRecord, Container, WallId, World};
 use crate::scene::{SceneKind, Setup};
 
 /// How often (wall clock) the logger flushes: a flush is the only way to learn that the file
@@ -34,8 +35,10 @@ const HEALTH_CHECK: Duration = Duration::from_millis(250);
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Colours of the collision kinds, indexed by [`CollisionKind::index`].
+/// Okabe-Ito colours, which stay apart on the viewer's dark background (and for colour-blind
+/// eyes): yellow, sky blue, bluish green, vermillion, reddish purple.
 const KIND_COLORS: [Rgba32; 5] = [
-    Rgba32::from_rgb(230, 159, 0),
+    Rgba32::from_rgb(240, 228, 66),
     Rgba32::from_rgb(86, 180, 233),
     Rgba32::from_rgb(0, 158, 115),
     Rgba32::from_rgb(213, 94, 0),
@@ -64,6 +67,7 @@ pub(crate) fn connect_url(addr: &str) -> String {
 pub(crate) struct Sinks {
     sinks: Vec<Box<dyn LogSink>>,
     file: Option<RrdFileSink>,
+    live: Option<LiveSink>,
 }
 
 /// Open the outputs (on the caller's thread, so that a bad path or address is reported at once).
@@ -73,6 +77,7 @@ pub(crate) fn open_sinks(
 ) -> Result<Sinks, RecordError> {
     let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
     let mut file = None;
+    let mut live = None;
     if let Some(path) = &cfg.out {
         let sink = RrdFileSink::create(path, cfg.compress, failure.clone()).map_err(|message| {
             RecordError::Create {
@@ -91,26 +96,39 @@ pub(crate) fn open_sinks(
                 url: url.clone(),
                 message: e.to_string(),
             })?;
-        sinks.push(Box::new(rerun::sink::GrpcSink::new(uri)));
+        let sink = LiveSink::start(uri, url.clone())
+            .map_err(|message| RecordError::Connect { url, message })?;
+        sinks.push(Box::new(sink.clone()));
+        live = Some(sink);
     }
     if sinks.is_empty() {
         return Err(RecordError::NoDestination);
     }
-    Ok(Sinks { sinks, file })
+    Ok(Sinks { sinks, file, live })
 }
 
-/// Open the recording stream on its sinks, with the scene's blueprint attached.
+/// Open the recording stream on its sinks and send it the scene's blueprint first.
 fn open_stream(
     scene: &str,
     name: String,
     kind: SceneKind,
+    (world, length, ball): (&World, f64, [f64; 3]),
     sinks: Vec<Box<dyn LogSink>>,
 ) -> Result<RecordingStream, RecordError> {
     let rec = RecordingStreamBuilder::new(application_id(scene))
         .recording_name(name)
-        .with_blueprint(super::blueprint_for(kind))
         .set_sinks(sinks)
         .map_err(|e| RecordError::Start(e.to_string()))?;
+    let (msgs, activation) = super::blueprint::blueprint_messages(
+        scene,
+        kind,
+        world,
+        length,
+        ball,
+        application_id(scene),
+    )
+    .map_err(RecordError::Start)?;
+    rec.send_blueprint(msgs, activation);
     // Wall-clock time means nothing for a simulation and costs bytes on every row; `sim_time`
     // is the only timeline.
     rec.set_log_time_enabled(false);
@@ -151,17 +169,20 @@ pub(crate) fn spawn(
     spares: SpareSenders,
     failure: Arc<OnceLock<String>>,
 ) -> Result<JoinHandle<LoggerOutcome>, RecordError> {
-    let Sinks { sinks, file } = sinks;
-    let mut logger = Logger::new(file, setup, cfg);
+    let Sinks { sinks, file, live } = sinks;
+    let mut logger = Logger::new(file, live, setup, cfg);
     let scene = setup.scene.to_string();
     let name = format!("{} seed {}", setup.scene, setup.params.seed);
     let kind = setup.kind;
+    let world = setup.world.clone();
+    let length = setup.units.length;
+    let ball = super::blueprint::first_ball(setup);
     let (ready_tx, ready_rx) = crossbeam_channel::bounded(1);
     let handle = std::thread::Builder::new()
         .name("sidewall-logger".into())
         .spawn(move || {
             lower_thread_priority();
-            match open_stream(&scene, name, kind, sinks) {
+            match open_stream(&scene, name, kind, (&world, length, ball), sinks) {
                 Ok(rec) => {
                     logger.rec = Some(rec);
                     let _ = ready_tx.send(Ok(()));
@@ -173,6 +194,7 @@ pub(crate) fn spawn(
                         events_logged: 0,
                         frames_logged: 0,
                         error: Some("the recording did not start".to_string()),
+                        live: logger.live.take().map(|l| l.finish()),
                     }
                 }
             }
@@ -193,6 +215,8 @@ pub(crate) fn spawn(
 struct Logger {
     rec: Option<RecordingStream>,
     file: Option<RrdFileSink>,
+    /// The live stream to a viewer, finished after the file.
+    live: Option<LiveSink>,
     target: String,
     description: String,
     single: bool,
@@ -224,6 +248,8 @@ struct Logger {
     last_frame_s: f64,
     /// Simulated time at which the histograms are next logged, s.
     next_histogram_s: f64,
+    /// `sim_time` of the last collision row, ns (rows get distinct times).
+    last_event_ns: i64,
 }
 
 /// Steps of the speed colour table (finer than 8-bit colour channels can show).
@@ -237,7 +263,12 @@ fn rr<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T, String> {
 }
 
 impl Logger {
-    fn new(file: Option<RrdFileSink>, setup: &Setup, cfg: &RecordConfig) -> Logger {
+    fn new(
+        file: Option<RrdFileSink>,
+        live: Option<LiveSink>,
+        setup: &Setup,
+        cfg: &RecordConfig,
+    ) -> Logger {
         let u = &setup.units;
         let c = &setup.world.container;
         // Colour scale: the plate's peak speed A·ω when driven (the natural velocity scale of a
@@ -259,6 +290,7 @@ impl Logger {
         Logger {
             rec: None,
             file,
+            live,
             target: target.join(" and "),
             description: description(setup, v_ref),
             single: setup.single_particle(),
@@ -287,6 +319,7 @@ impl Logger {
             frames_logged: 0,
             last_frame_s: 0.0,
             next_histogram_s: 0.0,
+            last_event_ns: i64::MIN,
         }
     }
 
@@ -361,6 +394,7 @@ impl Logger {
             events_logged: self.events_logged,
             frames_logged: self.frames_logged,
             error: error.map(|e| format!("writing {}: {e}", self.target)),
+            live: self.live.take().map(|l| l.finish()),
         }
     }
 
@@ -513,6 +547,7 @@ impl Logger {
 
         let (len, vel, inv_t) = (self.length, self.velocity, 1.0 / self.time);
         let mut positions = Vec::with_capacity(3 * n * k);
+        let mut velocities = Vec::with_capacity(3 * n * k);
         let mut colours = Vec::with_capacity(n * k);
         let top = (SPEED_COLOURS - 1) as f64;
         let colour_scale = vel / f64::from(self.v_ref) * top;
@@ -521,6 +556,11 @@ impl Logger {
                 (s.r.x * len) as f32,
                 (s.r.y * len) as f32,
                 (s.r.z * len) as f32,
+            ]);
+            velocities.extend_from_slice(&[
+                (s.v.x * vel) as f32,
+                (s.v.y * vel) as f32,
+                (s.v.z * vel) as f32,
             ]);
             let at = (s.v.length() * colour_scale).min(top) as usize;
             colours.push(self.colours[at]);
@@ -581,6 +621,11 @@ impl Logger {
                     Points3D::descriptor_colors(),
                 )
                 .partitioned(rows()))?,
+                rr(SerializedComponentBatch::new(
+                    vec3_array(velocities),
+                    ComponentDescriptor::partial(BALL_VELOCITY),
+                )
+                .partitioned(rows()))?,
             ],
         ))?;
         let c = self.container;
@@ -607,6 +652,23 @@ impl Logger {
             ))?;
         }
         if self.single {
+            // The camera follows the ball: a transform that moves with it (a view can track
+            // an entity's transform, not a point).
+            let centres: Vec<f32> = (0..k)
+                .flat_map(|i| {
+                    let r = f.states[i * n].r;
+                    [(r.x * len) as f32, (r.y * len) as f32, (r.z * len) as f32]
+                })
+                .collect();
+            rr(rec.send_columns(
+                paths::TRACK,
+                times.clone(),
+                [rr(SerializedComponentBatch::new(
+                    vec3_array(centres),
+                    Transform3D::descriptor_translation(),
+                )
+                .column_of_unit_batches())?],
+            ))?;
             let first = |frame: usize| f.states[frame * n];
             let series: [&dyn Fn(usize) -> f64; 6] = [
                 &|i| first(i).v.x * vel,
@@ -637,7 +699,7 @@ impl Logger {
                 BandReference::Plate => z,
             };
             for s in &f.states[i * n..(i + 1) * n] {
-                if (lo..=hi).contains(&(s.r.z - z_ref)) {
+                if (lo..hi).contains(&(s.r.z - z_ref)) {
                     self.vx.push(s.v.x * vel);
                     self.vz.push(s.v.z * vel);
                 }
@@ -668,7 +730,19 @@ impl Logger {
         let rec = self.rec()?.clone();
         let (len, period, time) = (self.length, self.period, self.time);
         let t: Vec<f64> = ev.iter().map(|e| e.time.absolute(period) * time).collect();
-        let times = TimeColumn::new_duration_secs(TIMELINE, t.iter().copied());
+        // One row per collision, each at its own nanosecond of `sim_time`: a collision that
+        // rounds to the nanosecond of the one before it goes 1 ns later (the exact time is `t`),
+        // so that no reader that merges rows of equal time (a dataframe query on `sim_time`)
+        // can lose one.
+        let nanos: Vec<i64> = t
+            .iter()
+            .map(|&s| {
+                let ns = ((1e9 * s).round() as i64).max(self.last_event_ns + 1);
+                self.last_event_ns = ns;
+                ns
+            })
+            .collect();
+        let times = TimeColumn::new_duration_nanos(TIMELINE, nanos);
         let points = ev
             .iter()
             .flat_map(|e| {
@@ -793,6 +867,9 @@ impl Logger {
     }
 }
 
+/// The balls' velocities (m/s, f32) on `box/balls`, one per instance.
+pub(crate) const BALL_VELOCITY: &str = "velocity";
+
 /// Custom event columns (component names on `events/collisions`).
 pub(crate) const EV_T: &str = "t";
 pub(crate) const EV_I: &str = "i";
@@ -872,15 +949,17 @@ fn description(setup: &Setup, v_ref: f64) -> String {
          All positions in metres, velocities in m/s, spins in rad/s, timeline `sim_time` in \
          seconds. Time unit of the engine sqrt(d/g) = {tu:.6e} s.\n\n\
          - `box/balls`: ball centres, radius d/2, coloured by speed (blue 0 → red ≥ {v_ref:.4} \
-         m/s, the plate's peak speed A·ω when driven).\n\
+         m/s, the plate's peak speed A·ω when driven); `velocity`: each ball's velocity [m/s].\n\
          - `box/spins`: spin arrows, length (d/2)·|ω|/ω_ref, ω_ref = {w_ref:.4e} rad/s, every \
          {spin_every} frames.\n\
          - `box/container`: the container at z_box(t) = A sin(ωt), A = {amp:.4e} m.\n\
-         - `events/collisions`: one row per collision: contact point, `class_ids` = kind \
-         ({kinds}), `t` [s], `i`, `j` (empty for walls), `v_n` [m/s], `e`, `beta`, `tc`.\n\
+         - `events/collisions`: one row per collision, each at its own nanosecond of `sim_time` \
+         (a collision that would share the nanosecond of the previous one is placed 1 ns later; \
+         `t` is exact): contact point, `class_ids` = kind ({kinds}), `t` [s], `i`, `j` (empty \
+         for walls), `v_n` [m/s], `e`, `beta`, `tc`.\n\
          - `counts/*`: cumulative collisions per kind, at frames.\n\
          - `histograms/vx`, `histograms/vz`: density of v/σ (σ² = <v²>) for balls with \
-         {blo} d ≤ z ≤ {bhi} d ({bref:?} reference), over all frames so far.\n\
+         {blo} d ≤ z < {bhi} d ({bref:?} reference), over all frames so far.\n\
          - `ball/*` (single-particle scenes): post-collision and per-frame v and ω; \
          `ball/collisions/*` marks each collision on the v_x curve.\n\n\
          ## Parameters\n\n```toml\n{toml}```\n",

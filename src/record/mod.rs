@@ -28,13 +28,15 @@
 //! - `counts/<kind>`: cumulative collision counts per kind, at frames.
 //! - `histograms/vx`, `histograms/vz`: BarCharts of the density of v/σ in the measurement band,
 //!   accumulated over frames, every [`HISTOGRAM_INTERVAL_S`] of simulated time.
-//! - single-particle scenes: `ball/vx`, `ball/vy`, `ball/vz`, `ball/spin_x|y|z` at every
+//! - single-particle scenes: `box/track`, a Transform3D at the ball's centre at every frame (the
+//!   3D view's camera follows it); `ball/vx`, `ball/vy`, `ball/vz`, `ball/spin_x|y|z` at every
 //!   collision (post-collision values) and frame, and `ball/collisions/<wall>` markers on the
 //!   v_x curve at collision instants.
 //! - `summary` (static text): the run's JSON summary, written by [`Recorder::finish`].
 
 mod blueprint;
 mod histogram;
+mod live;
 mod logger;
 mod reader;
 mod sink;
@@ -47,10 +49,10 @@ use std::time::{Duration, Instant};
 use crossbeam_channel::{Receiver, Sender};
 
 use crate::engine::{CollisionKind, CollisionRecord, ParticleState};
-use crate::run::{Observation, Observer, Summary};
+use crate::run::{LiveStream, Observation, Observer, Summary};
 use crate::scene::Setup;
 
-pub use blueprint::{blueprint_for, write_blueprint_files};
+pub use blueprint::write_blueprint_files;
 pub use reader::{export_events_csv, inspect, EventRow, InspectReport, Recording};
 
 /// Rows per `send_columns` call: one chunk per call, so batches must be large.
@@ -86,6 +88,8 @@ pub mod paths {
     pub const HIST_VX: &str = "histograms/vx";
     pub const HIST_VZ: &str = "histograms/vz";
     pub const BALL: &str = "ball";
+    /// Single-ball scenes: a transform at the ball's centre, which the 3D view's camera follows.
+    pub const TRACK: &str = "box/track";
 }
 
 /// Where and what to record.
@@ -153,7 +157,7 @@ pub enum RecordError {
 }
 
 /// What the recorder sent, returned by [`Recorder::finish`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct RecordStats {
     /// Messages sent over the channel to the logger thread.
     pub messages: u64,
@@ -163,6 +167,8 @@ pub struct RecordStats {
     pub frames_logged: u64,
     /// Size of the `.rrd` file (0 without a file).
     pub bytes: u64,
+    /// The live stream to a viewer, if one was asked for.
+    pub live: Option<LiveStream>,
 }
 
 /// Frames as plain data: the engine's states copied as they are (reduced units), so that the
@@ -213,6 +219,7 @@ pub(crate) struct LoggerOutcome {
     pub events_logged: u64,
     pub frames_logged: u64,
     pub error: Option<String>,
+    pub live: Option<LiveStream>,
 }
 
 /// The recorder: an [`Observer`] that forwards collisions and frames to the logger thread.
@@ -346,6 +353,7 @@ impl Recorder {
             events_logged: outcome.events_logged,
             frames_logged: outcome.frames_logged,
             bytes,
+            live: outcome.live,
         })
     }
 

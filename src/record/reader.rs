@@ -286,6 +286,19 @@ impl Recording {
         t
     }
 
+    /// `sim_time` of every collision row, ns, sorted.
+    pub fn event_times_ns(&self) -> Vec<i64> {
+        let entity = EntityPath::from(paths::EVENTS);
+        let timeline = rerun::TimelineName::from(TIMELINE);
+        let mut t: Vec<i64> = self
+            .chunks_of(&entity)
+            .filter_map(|c| c.timelines().get(&timeline))
+            .flat_map(|tc| tc.times_raw().to_vec())
+            .collect();
+        t.sort_unstable();
+        t
+    }
+
     /// Ball positions (m) of the frame logged nearest to `t_s`, with its time.
     pub fn frame_positions(&self, t_s: f64) -> Result<(f64, Vec<[f32; 3]>), RecordError> {
         let p = &self.path;
