@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# The Python example against a fresh recording: .ci/python-check.sh PATH/TO/sidewall
+#
+# Makes (or reuses) a venv at $HOME/.cache/sidewall-venv with examples/requirements.txt
+# (reinstalled only when that file changes: its hash is kept in the venv), records a
+# 300-cycle monolayer run into a temporary directory and runs
+# examples/analyze_recording.py --check on it. Exits non-zero on any failure.
+set -euo pipefail
+
+if [ $# -ne 1 ]; then
+  echo "usage: $0 PATH/TO/sidewall" >&2
+  exit 2
+fi
+bin=$1
+if [ ! -x "$bin" ]; then
+  echo "$0: $bin is not an executable sidewall binary" >&2
+  exit 2
+fi
+bin=$(cd "$(dirname "$bin")" && pwd)/$(basename "$bin")  # absolute, before the cd below
+cd "$(dirname "$0")/.."
+
+start=$(date +%s)
+venv="$HOME/.cache/sidewall-venv"
+req=examples/requirements.txt
+python=${PYTHON:-python3}
+want=$(sha256sum "$req" | cut -d' ' -f1)
+have=$(cat "$venv/requirements.sha256" 2>/dev/null || true)
+if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "" 2>/dev/null; then
+  echo "creating the venv $venv"
+  rm -rf "$venv"
+  "$python" -m venv "$venv"
+  have=
+fi
+if [ "$want" != "$have" ]; then
+  echo "installing $req into $venv"
+  rm -f "$venv/requirements.sha256"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req"
+  echo "$want" > "$venv/requirements.sha256"
+else
+  echo "venv $venv is up to date with $req"
+fi
+
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+"$bin" run monolayer --cycles 300 --quiet --force --out "$tmp/mono.rrd" --summary "$tmp/mono.json"
+MPLBACKEND=Agg "$venv/bin/python" examples/analyze_recording.py \
+  "$tmp/mono.rrd" "$tmp/mono.json" --plot "$tmp/mono.png" --check
+echo "python check took $(( $(date +%s) - start )) s"
