@@ -12,11 +12,12 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::analysis::map::{run_map, MapParams};
-use crate::analysis::measure::{MeasureOptions, Measurement};
+use crate::analysis::MeasureOptions;
 use crate::config::{parse_set, ConfigError};
-use crate::record::{RecordConfig, Recorder};
-use crate::run::{run, Observation, Observer, RunOptions, Summary};
+use crate::map::{run_map, MapParams};
+use crate::plan::{execute, RunLength, RunPlan};
+use crate::record::RecordConfig;
+use crate::run::{Observation, Observer, Summary};
 use crate::scene;
 
 /// One row of the table.
@@ -47,6 +48,16 @@ pub struct BenchRow {
     /// Runs the row is the median of (the knob and scaling rows take turns over rounds; the
     /// row shows the run with the median rate).
     pub rounds: usize,
+}
+
+impl BenchRow {
+    /// The row as one progress line: case, settings, rate, wall time.
+    pub fn progress_line(&self) -> String {
+        format!(
+            "{:<18} {:<28} {:>10.3e} collisions/s  {:.2} s",
+            self.case, self.settings, self.collisions_per_s, self.wall_s
+        )
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -92,34 +103,24 @@ fn md_row(
     measure: bool,
 ) -> Result<BenchRow, BenchError> {
     let setup = setup_with(scene_name, sets)?;
-    let opts = RunOptions {
-        samples: measure,
+    let total_cycles = (duration_s * setup.params.frequency).round() as u64;
+    let measure = measure.then(|| MeasureOptions::for_run(&setup, total_cycles, 20));
+    let plan = RunPlan {
+        measure,
         // One observation per cycle for the stopwatch.
         frame_rate: if warmup_s > 0.0 {
             setup.params.frequency
         } else {
             0.0
         },
-        ..RunOptions::new(duration_s)
-    };
-    let total_cycles = (duration_s * setup.params.frequency).round() as u64;
-    let mut m = if measure {
-        Some(
-            Measurement::new(&setup, &MeasureOptions::for_run(&setup, total_cycles, 20))
-                .map_err(|e| BenchError::Run(e.to_string()))?,
-        )
-    } else {
-        None
+        ..RunPlan::new(setup, RunLength::Seconds(duration_s))
     };
     let mut watch = Stopwatch {
         warmup_s,
         start: None,
     };
-    let mut observers: Vec<&mut dyn Observer> = vec![&mut watch];
-    if let Some(m) = m.as_mut() {
-        observers.push(m);
-    }
-    let summary = run(&setup, &opts, &mut observers).map_err(|e| BenchError::Run(e.to_string()))?;
+    let run = execute(plan, &mut [&mut watch]).map_err(|e| BenchError::Run(e.to_string()))?;
+    let summary = run.summary;
     let end = Instant::now();
     if let Some(e) = &summary.error {
         return Err(BenchError::Run(format!("{case}: {e}")));
@@ -131,7 +132,7 @@ fn md_row(
         _ => summary.events_per_second,
     };
     let per_min = (summary.wall_time_s / 60.0).sqrt();
-    let (sx, al) = match m.map(|m| m.into_result().summary()) {
+    let (sx, al) = match run.measurement.map(|m| m.summary()) {
         Some(Ok(s)) => (
             s.sigma_x_err.map(|e| e / s.sigma_x * per_min),
             s.alpha_local_err.map(|e| e * per_min),
@@ -167,33 +168,19 @@ fn timed_recording(
     let setup = setup_with("monolayer", &[])?;
     let err = |e: &dyn std::fmt::Display| BenchError::Run(format!("recording bench: {e}"));
     let started = Instant::now();
-    let mut recorder = match out {
-        Some(p) => Some(
-            Recorder::start(
-                &setup,
-                &RecordConfig {
-                    out: Some(p.clone()),
-                    frame_rate,
-                    ..RecordConfig::default()
-                },
-            )
-            .map_err(|e| err(&e))?,
-        ),
-        None => None,
+    let plan = RunPlan {
+        record: out.map(|p| RecordConfig {
+            out: Some(p.clone()),
+            frame_rate,
+            ..RecordConfig::default()
+        }),
+        ..RunPlan::new(setup, RunLength::Seconds(duration_s))
     };
-    let opts = RunOptions {
-        frame_rate: if out.is_some() { frame_rate } else { 0.0 },
-        ..RunOptions::new(duration_s)
-    };
-    let mut observers: Vec<&mut dyn Observer> = Vec::new();
-    if let Some(r) = recorder.as_mut() {
-        observers.push(r);
+    let run = execute(plan, &mut []).map_err(|e| err(&e))?;
+    if let Some(Err(e)) = run.recording {
+        return Err(err(&e));
     }
-    let summary = run(&setup, &opts, &mut observers).map_err(|e| err(&e))?;
-    if let Some(r) = recorder {
-        r.finish(&summary).map_err(|e| err(&e))?;
-    }
-    Ok((started.elapsed().as_secs_f64(), summary))
+    Ok((started.elapsed().as_secs_f64(), run.summary))
 }
 
 /// Rounds of the scaling rows.
@@ -425,7 +412,7 @@ pub fn bench(
     })
     .map_err(|e| BenchError::Run(e.to_string()))?;
     let wall = started.elapsed().as_secs_f64();
-    let m = r.summary().map_err(|e| BenchError::Run(e.to_string()))?;
+    let m = crate::map::summary(&r).map_err(|e| BenchError::Run(e.to_string()))?;
     let per_min = (wall / 60.0).sqrt();
     push(
         BenchRow {

@@ -1,13 +1,20 @@
-//! Command-line arguments (clap) and their conversion into validated run configurations.
-//! Parsing does no I/O; `resolve_scene` reads the scene file and validates everything before
-//! anything runs.
+//! Command-line arguments (clap) and their conversion into validated run plans ([`Job`]).
+//! Parsing does no I/O; `resolve_scene` reads the scene file, `resume_job` the checkpoint, and
+//! the jobs check their output paths, all before anything runs.
 
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
 
 use crate::config::{parse_set, read_scene_file, ConfigError};
+use crate::output::{check_output, create_dir, OutputError};
+use crate::plan::{self, Checkpointing, PlanError, RunLength, RunPlan, Start};
+use crate::record::RecordConfig;
 use crate::scene::{self, Setup};
+use crate::sweep::{self, ExecOptions, Shard, SweepError, SweepSpec, Vary};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -178,38 +185,114 @@ pub fn resolve_scene(args: &SceneArgs) -> Result<Setup, ConfigError> {
     scene::build(info, &params)
 }
 
-/// Check the run-length flags.
-pub fn validate_run_length(
-    cycles: Option<u64>,
-    duration: Option<f64>,
-    setup: &Setup,
-) -> Result<(), ConfigError> {
-    if let Some(c) = cycles {
-        if c == 0 {
-            return Err(ConfigError::OutOfRange {
-                key: "cycles",
-                value: "0".into(),
-                allowed: "at least 1".into(),
-            });
-        }
-        if setup.params.frequency <= 0.0 {
-            return Err(ConfigError::Invalid(format!(
-                "--cycles: scene `{}` is not driven (frequency = 0); use --duration SECONDS",
-                setup.scene
-            )));
-        }
-    }
-    if let Some(d) = duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(ConfigError::OutOfRange {
-                key: "duration",
-                value: d.to_string(),
-                allowed: "a finite number > 0 (seconds)".into(),
-            });
-        }
-    }
-    Ok(())
+/// What can be wrong with the arguments of a command, found before anything runs.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("{0}")]
+    Invalid(String),
 }
+
+/// A run as the CLI asked for it: the plan, and where its files go.
+pub struct Job {
+    pub plan: RunPlan,
+    /// The summary's file (`None`: stdout).
+    pub summary: Option<PathBuf>,
+    /// The recording's file, if one is written.
+    pub recording: Option<PathBuf>,
+}
+
+/// The job of `sidewall run` for a resolved (MD) scene.
+pub fn run_job(args: &RunArgs, setup: Setup, stop: Arc<AtomicBool>) -> Result<Job, CliError> {
+    let length = RunLength::from_flags(args.cycles, args.duration, &setup)?;
+    job(&args.output, setup, Start::Fresh, length, stop)
+}
+
+/// The job of `sidewall resume`.
+pub fn resume_job(args: &ResumeArgs, stop: Arc<AtomicBool>) -> Result<Job, CliError> {
+    validate_output(&args.output)?;
+    let (setup, start, length) = plan::resume(
+        &args.checkpoint_file,
+        args.cycles,
+        args.duration,
+        args.output.frame_rate,
+    )?;
+    job(&args.output, setup, start, length, stop)
+}
+
+/// The outputs of a run or resume: default paths under `recordings/`, the overwrite rule
+/// ([`check_output`]), the recorder, checkpoints and the band measurement.
+fn job(
+    o: &OutputArgs,
+    setup: Setup,
+    start: Start,
+    length: RunLength,
+    stop: Arc<AtomicBool>,
+) -> Result<Job, CliError> {
+    validate_output(o)?;
+    let stem = format!("{}-seed{}", setup.scene, setup.params.seed);
+    let default_dir = Path::new(DEFAULT_DIR);
+    let recording = (!o.no_record).then(|| {
+        o.out
+            .clone()
+            .unwrap_or_else(|| default_dir.join(format!("{stem}.rrd")))
+    });
+    let checkpoint = (o.checkpoint_every > 0).then(|| Checkpointing {
+        path: o
+            .checkpoint
+            .clone()
+            .unwrap_or_else(|| default_dir.join(format!("{stem}.ckpt.toml"))),
+        every: o.checkpoint_every,
+    });
+    let uses_default_dir =
+        (o.out.is_none() && !o.no_record) || (o.checkpoint.is_none() && o.checkpoint_every > 0);
+    if uses_default_dir && !default_dir.exists() {
+        create_dir(default_dir)?;
+    }
+    for p in [
+        o.summary.as_ref(),
+        recording.as_ref(),
+        checkpoint.as_ref().map(|c| &c.path),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        check_output(p, o.force)?;
+    }
+    let record = (recording.is_some() || o.connect.is_some()).then(|| RecordConfig {
+        out: recording.clone(),
+        connect: o.connect.clone(),
+        frame_rate: o.frame_rate,
+        log_events: o.log_events == LogEvents::All,
+        ..RecordConfig::default()
+    });
+    let plan = RunPlan {
+        start,
+        record,
+        checkpoint,
+        summarize_measurement: true,
+        progress: !o.quiet && std::io::stderr().is_terminal(),
+        stop,
+        ..RunPlan::new(setup, length)
+    }
+    .measured(MEASUREMENT_BLOCKS);
+    Ok(Job {
+        plan,
+        summary: o.summary.clone(),
+        recording,
+    })
+}
+
+/// Where `run` and `resume` put what they are not told where to put.
+pub const DEFAULT_DIR: &str = "recordings";
+
+/// Blocks of the band measurement of a single run (for its error bars).
+pub const MEASUREMENT_BLOCKS: u64 = 20;
 
 /// Check the output flags.
 pub fn validate_output(o: &OutputArgs) -> Result<(), ConfigError> {
@@ -263,6 +346,59 @@ pub struct SweepArgs {
     /// No progress messages.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+/// What `sidewall sweep` is to do, validated: every run planned before anything is created.
+pub struct SweepJob {
+    pub spec: SweepSpec,
+    pub exec: ExecOptions,
+    pub out: PathBuf,
+}
+
+impl SweepArgs {
+    /// The sweep's spec, shard and output directory (default `sweeps/SCENE`, with a shard
+    /// `sweeps/SCENE/shard-I-of-N`), with every run validated.
+    pub fn job(&self, stop: Arc<AtomicBool>) -> Result<SweepJob, SweepError> {
+        let mut spec = SweepSpec::new(&self.scene);
+        for v in &self.vary {
+            spec.vary.push(Vary::parse(v)?);
+        }
+        for s in &self.set {
+            spec.set.push(parse_set(s)?);
+        }
+        spec.seeds = match (&self.seeds, self.seed) {
+            (Some(list), _) => sweep::parse_seeds(list)?,
+            (None, Some(s)) => vec![s],
+            (None, None) => Vec::new(),
+        };
+        spec.cycles = self.cycles;
+        spec.duration = self.duration;
+        spec.blocks = self.blocks;
+        let jobs = jobs(self.jobs).map_err(|e| SweepError::Invalid(e.to_string()))?;
+        let shard = self.shard.as_deref().map(Shard::parse).transpose()?;
+        sweep::plan(&spec)?;
+        let out = self.out.clone().unwrap_or_else(|| {
+            let base = Path::new("sweeps").join(&self.scene);
+            match shard {
+                Some(s) => base.join(format!("shard-{}-of-{}", s.index, s.count)),
+                None => base,
+            }
+        });
+        Ok(SweepJob {
+            spec,
+            exec: ExecOptions { jobs, shard, stop },
+            out,
+        })
+    }
+}
+
+/// `--jobs`: `None` is the available cores (0 to the library), 0 is refused.
+pub fn jobs(arg: Option<usize>) -> Result<usize, CliError> {
+    match arg {
+        Some(0) => Err(CliError::Invalid("--jobs 0: must be at least 1".into())),
+        Some(n) => Ok(n),
+        None => Ok(0),
+    }
 }
 
 #[derive(Debug, Args, Clone)]

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::queue::QueueKind;
+use crate::engine::QueueKind;
 use crate::physics::model::{RestitutionLaw, TcScope, TcTangential, TcWalls};
 
 /// Standard gravity, used as the time unit's reference when the scene has no gravity.
@@ -509,8 +509,12 @@ pub enum ConfigError {
     UnknownScene { name: String, known: String },
     #[error("unknown key `{key}`{hint}; `sidewall run SCENE --print-config` lists the keys")]
     UnknownKey { key: String, hint: String },
-    #[error("`{key}`: {message}")]
-    WrongType { key: String, message: String },
+    #[error("`{key}` = {value}: {message}")]
+    WrongType {
+        key: String,
+        value: String,
+        message: String,
+    },
     #[error("`{key}` = {value}: must be {allowed}")]
     OutOfRange {
         key: &'static str,
@@ -529,13 +533,41 @@ pub enum ConfigError {
     Invalid(String),
 }
 
-fn out_of_range(key: &'static str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+/// An out-of-range error of `key`.
+pub(crate) fn out_of_range(key: &'static str, value: impl Shown, allowed: &str) -> ConfigError {
     ConfigError::OutOfRange {
         key,
-        value: value.to_string(),
+        value: value.shown(),
         allowed: allowed.to_string(),
     }
 }
+
+/// How a value appears in an error message: numbers as given (a float in its shortest form
+/// that reads back the same, `1e300` rather than three hundred digits), text as it is.
+pub(crate) trait Shown {
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        format!("{self:?}")
+    }
+}
+
+macro_rules! shown_as_display {
+    ($($t:ty),*) => {$(
+        impl Shown for $t {
+            fn shown(&self) -> String {
+                self.to_string()
+            }
+        }
+    )*};
+}
+shown_as_display!(u32, u64, usize, i64, &str, String);
+
+/// The largest box side, in diameters: far beyond any granular experiment, and small enough
+/// that the cell arithmetic of the pair search cannot overflow.
+pub const BOX_MAX: f64 = 1e6;
 
 impl Params {
     /// Defaults shared by the scenes: the paper's monolayer (van Zon et al. 2004).
@@ -630,6 +662,7 @@ impl Params {
                     .try_into()
                     .map_err(|e: toml::de::Error| ConfigError::WrongType {
                         key: "compat".into(),
+                        value: value.to_string(),
                         message: clean_toml_message(&e.to_string()),
                     })?;
             for (key, preset) in compat.preset() {
@@ -649,6 +682,7 @@ impl Params {
             if let Err(e) = probe.try_into::<Params>() {
                 return Err(ConfigError::WrongType {
                     key: key.clone(),
+                    value: value.to_string(),
                     message: clean_toml_message(&e.to_string()),
                 });
             }
@@ -681,13 +715,20 @@ impl Params {
     }
 }
 
+/// The reason in a TOML deserialisation error, without the "in `key`" location line that the
+/// error adds (the key is named by the caller).
 fn clean_toml_message(msg: &str) -> String {
-    msg.lines()
-        .rev()
-        .find(|l| !l.trim().is_empty())
-        .unwrap_or(msg)
-        .trim()
-        .to_string()
+    let is_location = |l: &str| l.starts_with("in `") && l.ends_with('`');
+    let reason: Vec<&str> = msg
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !is_location(l))
+        .collect();
+    if reason.is_empty() {
+        msg.trim().to_string()
+    } else {
+        reason.join("; ")
+    }
 }
 
 /// A "did you mean" hint for a misspelt key.
@@ -808,25 +849,25 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
             "a finite angle",
         ));
     }
-    if !(p.box_width.is_finite() && p.box_width >= 1.0) {
+    if !(p.box_width.is_finite() && (1.0..=BOX_MAX).contains(&p.box_width)) {
         return Err(out_of_range(
             "box_width",
             p.box_width,
-            "a finite number >= 1 (diameters)",
+            "a number in [1, 1e6] (diameters)",
         ));
     }
-    if !(p.box_gap.is_finite() && p.box_gap >= 1.0) {
+    if !(p.box_gap.is_finite() && (1.0..=BOX_MAX).contains(&p.box_gap)) {
         return Err(out_of_range(
             "box_gap",
             p.box_gap,
-            "a finite number >= 1 (diameters): the spheres must fit",
+            "a number in [1, 1e6] (diameters): the spheres must fit",
         ));
     }
-    if !(p.box_height.is_finite() && p.box_height >= 1.0) {
+    if !(p.box_height.is_finite() && (1.0..=BOX_MAX).contains(&p.box_height)) {
         return Err(out_of_range(
             "box_height",
             p.box_height,
-            "a finite number >= 1 (diameters)",
+            "a number in [1, 1e6] (diameters)",
         ));
     }
     if let Some(phi) = p.packing_fraction {

@@ -104,19 +104,6 @@ impl RunOptions {
             checkpoint_every: 0,
         }
     }
-
-    /// Run length from `--cycles`/`--duration`, falling back to the scene's `duration`/`cycles`.
-    pub fn duration_for(params: &Params, cycles: Option<u64>, duration: Option<f64>) -> f64 {
-        match (duration, cycles) {
-            (Some(d), _) => d,
-            (None, Some(c)) if params.frequency > 0.0 => c as f64 / params.frequency,
-            _ => match params.duration {
-                Some(d) => d,
-                None if params.frequency > 0.0 => params.cycles as f64 / params.frequency,
-                None => 1.0,
-            },
-        }
-    }
 }
 
 /// Collision counts per kind, the summary's `events` object.
@@ -226,6 +213,28 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// One line for the terminal: what was simulated, how fast, the collisions by kind and the
+    /// accuracy measures.
+    pub fn report_line(&self) -> String {
+        let e = &self.events;
+        format!(
+            "{}: {:.4} s simulated in {:.2} s: {} collisions ({:.3e}/s): ball-ball {}, sidewall {}, \
+             endwall {}, bottom {}, lid {}; min gap {:.2e} d; ledger error {:.2e}",
+            self.scene,
+            self.sim_time_s,
+            self.wall_time_s,
+            self.collisions,
+            self.events_per_second,
+            e.ball_ball,
+            e.ball_sidewall,
+            e.ball_endwall,
+            e.ball_bottom,
+            e.ball_lid,
+            self.min_gap_d,
+            self.energy_ledger_max_rel_error,
+        )
+    }
+
     /// The summary without its timing fields, for determinism checks.
     pub fn without_timings(&self) -> Summary {
         Summary {

@@ -1,5 +1,5 @@
 //! The analysis against known results: fits recover the parameters of distributions sampled
-//! exactly (Gaussian; unit-variance stretched exponentials, physics.md §6), the map model's Monte
+//! exactly (Gaussian; unit-variance stretched exponentials, docs/physics.md §6), the map model's Monte
 //! Carlo histograms agree with its exact stationary distribution and with each other, results
 //! merge exactly, and the MD measurement runs on a real simulation.
 
@@ -7,13 +7,15 @@ use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution as _, Gamma, StandardNormal};
 
 use sidewall::analysis::histogram::{Histogram, Moments};
-use sidewall::analysis::map::{
-    exact_kurtosis, exact_sigma, map_axis, map_rng, run_map, simulate_fast, simulate_plain,
-    test_against_exact, test_two_sample, MapMethod, MapParams,
+use sidewall::analysis::{
+    unit_variance_constants, Block, MeasureOptions, Measurement, MeasurementResult,
+    MeasurementSummary,
 };
-use sidewall::analysis::measure::{Block, MeasureOptions, Measurement, MeasurementResult};
-use sidewall::analysis::{unit_variance_constants, MeasurementSummary};
 use sidewall::engine::{CollisionRecord, SimTime, Simulation};
+use sidewall::map::compare::{test_against_exact, test_two_sample};
+use sidewall::map::exact::{exact_kurtosis, exact_sigma, map_axis};
+use sidewall::map::simulate::{map_rng, simulate_fast, simulate_plain};
+use sidewall::map::{run_map, MapMethod, MapParams};
 use sidewall::run::{Observation, Observer};
 use sidewall::scene::{build, find, SimRng};
 
@@ -175,7 +177,7 @@ fn map_run_reports_like_a_measurement() {
             ..MapParams::default()
         })
         .unwrap();
-        let s = r.summary().unwrap();
+        let s = sidewall::map::summary(&r).unwrap();
         let ex = s.exact.unwrap();
         eprintln!(
             "map gamma {gamma}: sigma {} ± {:?} (exact {}), kurtosis {} ± {:?} (exact {}), p0 {} ± {:?} (exact {}), fit {:?}, local {:?} ± {:?}",
@@ -252,7 +254,7 @@ fn map_speed_report() {
             );
         }
     }
-    let conv = sidewall::analysis::map::convergence(
+    let conv = sidewall::map::compare::convergence(
         0.01,
         0.01,
         &[1_000_000, 10_000_000, 100_000_000, 1_000_000_000],
@@ -338,7 +340,7 @@ fn results_merge_like_a_single_accumulation() {
     .unwrap();
     seeds.merge(&other).unwrap();
     assert_eq!(seeds.blocks.len(), 8);
-    let s = seeds.summary().unwrap();
+    let s = sidewall::map::summary(&seeds).unwrap();
     assert_eq!(s.samples, 2_000_000);
     assert_eq!(s.blocks, 8);
     // Incompatible results do not merge.

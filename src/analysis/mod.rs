@@ -1,23 +1,23 @@
-//! Analysis of velocity distributions (physics.md §6): mergeable histograms and moments, the
-//! stretched-exponential fits and the paper's local exponent, the MD measurement observer with
-//! block error bars, and the paper's discrete map model (Fig. 4) with its exact distribution.
+//! Analysis of velocity distributions (docs/physics.md §6): mergeable histograms and moments, the
+//! stretched-exponential fits and the paper's local exponent, the measurement's result record
+//! with its block error bars, and the MD measurement observer.
 //!
 //! Owns everything from raw velocities to reported numbers; does no I/O (results and summaries
-//! are serde types the caller writes).
+//! are serde types the caller writes). The map model, which produces results of the same kind,
+//! is [`crate::map`].
 //!
 //! - [`histogram`]: [`Histogram`] (fixed bins, exact merge), [`Moments`].
 //! - [`distribution`]: distributions of c = v / sigma, rescaling and folding.
 //! - [`fit`]: P(c) = a exp(-B |c|^alpha) fits, local alpha, unit-variance constants.
-//! - [`measure`]: [`Measurement`] (an [`crate::run::Observer`]), [`MeasurementResult`],
-//!   [`MeasurementSummary`].
-//! - [`map`]: the map model: plain and fast simulators, exact distribution, tests, convergence.
+//! - [`result`]: [`MeasurementResult`] (mergeable), [`Band`], [`MeasurementSummary`].
+//! - [`measure`]: [`Measurement`], the [`crate::run::Observer`] that fills a result in MD runs.
 //! - [`special`]: ln Gamma, incomplete gamma/beta, erfc, Hotelling's T^2.
 
 pub mod distribution;
 pub mod fit;
 pub mod histogram;
-pub mod map;
 pub mod measure;
+pub mod result;
 pub mod special;
 
 pub use distribution::{DistBin, Distribution};
@@ -26,9 +26,10 @@ pub use fit::{
     LocalAlphaOptions, LocalNorm, StretchedExpFit,
 };
 pub use histogram::{Axis, CompensatedSum, Histogram, Moments};
-pub use map::{run_map, MapInfo, MapMethod, MapParams};
-pub use measure::{
-    AnalysisOptions, MeasureOptions, Measurement, MeasurementResult, MeasurementSummary, Source,
+pub use measure::{MeasureOptions, Measurement};
+pub use result::{
+    AnalysisOptions, Band, BandSummary, Block, FitSummary, MapExact, MapInfo, MapMethod,
+    MeasurementResult, MeasurementSummary, PhaseAcc, PhaseSummary, PhaseVariation, Source,
 };
 
 /// What can go wrong in the analysis. Every message says which input was at fault.

@@ -14,9 +14,14 @@
 //! newly adjacent cells are searched; the earliest contact with the others is the one the last
 //! search found (kept per particle), valid while its partner's count is unchanged.
 
+mod caches;
+mod clock;
 pub mod contact;
+mod events;
 pub mod grid;
+pub mod ledger;
 mod memory;
+pub mod particle;
 pub mod queue;
 pub mod sink;
 pub mod world;
@@ -24,164 +29,15 @@ pub mod world;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::numeric::CompensatedSum;
-use crate::physics::collision::{self, Body};
-use crate::predict::plate::{Oscillator, Side};
-use crate::predict::{interval_exit, pair_time, quadratic_gap_time};
-use contact::WallContact;
+use crate::physics::collision;
+use crate::predict::plate::Oscillator;
 use grid::Grid;
+pub use ledger::{Ledger, Stats};
+use particle::Particle;
+pub use particle::ParticleState;
 use queue::{EventKind, EventQueue};
 pub use sink::{CollisionRecord, SimTime, Sink};
-pub use world::{CollisionKind, Container, WallId, Walls, World};
-
-/// A particle's stored state; position and velocity are those at its own time `t`.
-///
-/// Laid out for the pair search: what it reads of every neighbour (position, velocity, own
-/// time, collision count) fills the first 64 bytes, one cache line.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[repr(C, align(64))]
-pub struct Particle {
-    pub r: DVec3,
-    pub v: DVec3,
-    /// The particle's own time (lazy update).
-    pub t: f64,
-    /// Collision count, for event invalidation.
-    pub count: u32,
-    /// Angular velocity.
-    pub w: DVec3,
-    /// Time of its last collision of any kind (TC model).
-    pub t_coll: f64,
-    cell: [i32; 3],
-    /// Set right after a wall collision that put it exactly onto that wall.
-    touching: Option<WallId>,
-    /// Cached next wall contact (absolute time within the clock, wall, exact). Not exact: the
-    /// time the ball enters the plate's band of motion, before which no plate contact is
-    /// possible; the exact plate root is searched only then (most trajectories change before).
-    own: Option<(f64, WallId, bool)>,
-    /// A deferred plate search: no plate contact before this time, and the exact root, not yet
-    /// searched, is to be found by `predict` as soon as it could be the particle's next event.
-    /// `own` then holds the other walls only.
-    #[serde(default)]
-    plate_bound: Option<f64>,
-    /// Cached next cell crossing (time, axis, direction).
-    cross: Option<(f64, u8, i8)>,
-    /// Events since the last run-away check.
-    recent: u32,
-    /// The earliest pair contact its last neighbour search found, for the next cell crossing.
-    /// Absent in checkpoints written before it existed: unknown, so the whole neighbourhood
-    /// is searched again.
-    #[serde(default)]
-    pair: PairCache,
-}
-
-/// The earliest pair contact found by a particle's last neighbour search: clock time, partner,
-/// and the partner's collision count then. A cell crossing does not change the particle's
-/// trajectory, so after one only the newly adjacent cells need a search: contacts with the
-/// rest of the neighbourhood are what the last search found, and its earliest is kept here. A
-/// partner that has collided since makes the cache useless (its next-earliest contact is not
-/// kept), and the whole neighbourhood is searched again. Stored in 16 bytes with the partner
-/// index as the tag, so that the particle record stays three cache lines; the time stays
-/// finite for JSON checkpoints.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-struct PairCache {
-    t: f64,
-    j: u32,
-    count: u32,
-}
-
-impl PairCache {
-    /// Partner index of an unknown cache (a new particle, or an old checkpoint).
-    const UNKNOWN: u32 = u32::MAX;
-    /// Partner index when the search found no contact.
-    const NO_CONTACT: u32 = u32::MAX - 1;
-
-    fn of(found: Option<(f64, u32, u32)>) -> PairCache {
-        match found {
-            Some((t, j, count)) => PairCache { t, j, count },
-            None => PairCache {
-                t: 0.0,
-                j: Self::NO_CONTACT,
-                count: 0,
-            },
-        }
-    }
-
-    /// `None` if unknown, else the contact found (if any).
-    fn get(self) -> Option<Option<(f64, u32, u32)>> {
-        match self.j {
-            Self::UNKNOWN => None,
-            Self::NO_CONTACT => Some(None),
-            j => Some(Some((self.t, j, self.count))),
-        }
-    }
-}
-
-impl Default for PairCache {
-    fn default() -> PairCache {
-        PairCache {
-            t: 0.0,
-            j: Self::UNKNOWN,
-            count: 0,
-        }
-    }
-}
-
-const _: () = assert!(std::mem::size_of::<Particle>() == 192);
-
-/// A copy of one particle's state at a common time.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ParticleState {
-    pub r: DVec3,
-    pub v: DVec3,
-    pub w: DVec3,
-}
-
-/// Counters and extremes of a run.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Stats {
-    /// Collisions per kind, indexed by [`CollisionKind::index`].
-    pub collisions: [u64; 5],
-    pub cell_crossings: u64,
-    pub tc_elastic: u64,
-    /// Wall collisions whose recoil was raised to the minimum recoil speed.
-    pub floor_recoils: u64,
-    /// Predicted contacts that were not approaching when processed (zero impulse).
-    pub grazing: u64,
-    /// Particles predicted again because a partner collided first.
-    pub repredictions: u64,
-    /// Most negative surface gap seen (0 if none was negative).
-    pub min_gap: f64,
-    /// Largest position correction applied at a wall.
-    pub max_correction: f64,
-    /// Largest |gap| at a plate or lid collision: the residual of the plate root search.
-    #[serde(default)]
-    pub max_plate_residual: f64,
-    /// Particles found outside the container.
-    pub escapes: u64,
-}
-
-impl Stats {
-    pub fn total_collisions(&self) -> u64 {
-        self.collisions.iter().sum()
-    }
-    pub fn count(&self, k: CollisionKind) -> u64 {
-        self.collisions[k.index()]
-    }
-}
-
-/// The energy ledger (physics.md §1.5, §5.8): E(t) = E(0) + wall work + collisional changes +
-/// energy of position corrections.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Ledger {
-    pub initial: f64,
-    /// The sums are compensated: over 10^8 collisions plain sums of terms that cancel on
-    /// average lose ~1e-8 of the energy to rounding (measured in the soak test).
-    pub wall_work: CompensatedSum,
-    pub collisional: CompensatedSum,
-    pub corrections: CompensatedSum,
-    pub max_rel_error: f64,
-    pub last_rel_error: f64,
-}
+pub use world::{CollisionKind, Container, QueueKind, WallId, Walls, World};
 
 /// Why a run stopped early.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -277,21 +133,7 @@ impl Simulation {
         let c = world.container;
         let osc = oscillator(&world);
         let mut particles = memory::with_capacity(initial.len());
-        particles.extend(initial.iter().map(|s| Particle {
-            r: s.r,
-            v: s.v,
-            w: s.w,
-            t: 0.0,
-            t_coll: NEVER,
-            count: 0,
-            cell: [0; 3],
-            touching: None,
-            own: None,
-            plate_bound: None,
-            cross: None,
-            recent: 0,
-            pair: PairCache::default(),
-        }));
+        particles.extend(initial.iter().map(|s| Particle::at_rest_in_time(s, NEVER)));
         let grid = if world.pairs && initial.len() > 1 {
             let lo = DVec3::new(0.0, 0.0, -c.amp);
             let hi = DVec3::new(c.width, c.gap, c.height + c.amp);
@@ -475,9 +317,7 @@ impl Simulation {
 
     #[inline]
     fn flight(&self, p: &Particle, t: f64) -> (DVec3, DVec3) {
-        let s = t - p.t;
-        let g = self.world.gravity;
-        (p.r + p.v * s + 0.5 * g * s * s, p.v + g * s)
+        p.flight(t, self.world.gravity)
     }
 
     /// Move particle `i`'s stored state to time `t`.
@@ -541,256 +381,7 @@ impl Simulation {
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
-    // ----- prediction -----
-
-    /// Recompute the cached next wall contact of particle `i` from its stored state; with
-    /// `plate_prefilter`, a plate search that a cheap bound shows cannot be the next event yet
-    /// is deferred.
-    fn refresh_own(&mut self, i: usize) {
-        let (own, bound) = self.wall_contacts(i, self.world.plate_prefilter);
-        let p = &mut self.s.particles[i];
-        p.own = own;
-        p.plate_bound = bound;
-    }
-
-    /// Search a deferred plate contact of particle `i` now.
-    fn resolve_plate(&mut self, i: usize) {
-        let (own, _) = self.wall_contacts(i, false);
-        let p = &mut self.s.particles[i];
-        p.own = own;
-        p.plate_bound = None;
-    }
-
-    /// The next wall contact of particle `i` from its stored state (absolute time, wall,
-    /// exact), and, if `defer` and the plate search was deferred, the bound before which it
-    /// cannot touch the plate. Deferring changes nothing else: the contacts found later from
-    /// the same stored state are bitwise the same.
-    fn wall_contacts(&self, i: usize, defer: bool) -> (Option<(f64, WallId, bool)>, Option<f64>) {
-        let p = self.s.particles[i];
-        let c = self.world.container;
-        let g = self.world.gravity;
-        let rad = self.world.radius;
-        let mut best: Option<(f64, WallId, bool)> = None;
-        let mut deferred = None;
-        let mut consider = |s: Option<f64>, w: WallId, exact: bool| {
-            if let Some(s) = s {
-                if best.is_none_or(|(b, _, _)| s < b) {
-                    best = Some((s, w, exact));
-                }
-            }
-        };
-        if c.walls.ends {
-            consider(
-                quadratic_gap_time(p.r.x - rad, p.v.x, g.x),
-                WallId::EndLeft,
-                true,
-            );
-            let s = quadratic_gap_time(c.width - rad - p.r.x, -p.v.x, -g.x);
-            consider(s, WallId::EndRight, true);
-        }
-        if c.walls.sides {
-            consider(
-                quadratic_gap_time(p.r.y - rad, p.v.y, g.y),
-                WallId::SideFront,
-                true,
-            );
-            let s = quadratic_gap_time(c.gap - rad - p.r.y, -p.v.y, -g.y);
-            consider(s, WallId::SideBack, true);
-        }
-        let phase = self.phase(p.t);
-        match &self.osc {
-            Some(osc) => {
-                let top = rad + c.amp;
-                if self.world.plate_band_entry && p.r.z - top > PLATE_BAND_MARGIN {
-                    // Far above the plate's reach: only the time of entering its band; the
-                    // exact root is searched then, if the trajectory has not changed before.
-                    let level = top + 0.5 * PLATE_BAND_MARGIN;
-                    consider(
-                        quadratic_gap_time(p.r.z - level, p.v.z, g.z),
-                        WallId::Bottom,
-                        false,
-                    );
-                } else {
-                    let touching = p.touching == Some(WallId::Bottom);
-                    let bound = if defer {
-                        osc.plate_contact_bound(rad, p.r.z, p.v.z, phase, touching)
-                    } else {
-                        0.0
-                    };
-                    if bound > 0.0 {
-                        deferred = Some(p.t + bound);
-                    } else {
-                        let s = osc.first_contact(Side::Plate, rad, p.r.z, p.v.z, phase, touching);
-                        consider(s, WallId::Bottom, true);
-                    }
-                }
-                if c.walls.lid {
-                    let touching = p.touching == Some(WallId::Lid);
-                    let level = c.height - rad;
-                    let s = osc.first_contact(Side::Lid, level, p.r.z, p.v.z, phase, touching);
-                    consider(s, WallId::Lid, true);
-                }
-            }
-            None => {
-                consider(
-                    quadratic_gap_time(p.r.z - rad, p.v.z, g.z),
-                    WallId::Bottom,
-                    true,
-                );
-                if c.walls.lid {
-                    let s = quadratic_gap_time(c.height - rad - p.r.z, -p.v.z, -g.z);
-                    consider(s, WallId::Lid, true);
-                }
-            }
-        }
-        (best.map(|(s, w, exact)| (p.t + s, w, exact)), deferred)
-    }
-
-    /// Recompute the cached next cell crossing of particle `i`, from its state now.
-    fn refresh_cross(&mut self, i: usize) {
-        let Some(grid) = &self.s.grid else { return };
-        let p = &self.s.particles[i];
-        let (r, v) = self.flight(p, self.s.now);
-        let g = self.world.gravity;
-        let mut best: Option<(f64, u8, i8)> = None;
-        for axis in 0..3 {
-            if grid.n[axis] < 2 {
-                continue;
-            }
-            let (lo, hi) = grid.bounds(p.cell, axis);
-            if let Some((s, dir)) = interval_exit(r[axis], v[axis], g[axis], lo, hi) {
-                if best.is_none_or(|(b, _, _)| s < b) {
-                    best = Some((s, axis as u8, dir));
-                }
-            }
-        }
-        let now = self.s.now;
-        self.s.particles[i].cross = best.map(|(s, a, d)| (now + s, a, d));
-    }
-
-    /// Push particle `i`'s earliest event (pairs in the neighbourhood, wall, cell crossing).
-    /// Ties go to the wall, then the cell crossing, then the first pair found.
-    fn predict(&mut self, i: usize) {
-        self.predict_after(i, None);
-    }
-
-    /// [`Self::predict`], after particle `i` crossed into its cell along `entered` (axis,
-    /// direction) without changing its trajectory: with `crossing_new_cells`, only the cells
-    /// the crossing made adjacent are searched, and the earliest contact with the others is
-    /// the cached one (if its partner has not collided since; else all are searched).
-    fn predict_after(&mut self, i: usize, entered: Option<(usize, i8)>) {
-        let p = self.s.particles[i];
-        let mut best_t = f64::INFINITY;
-        let mut best = None;
-        if let Some((t, axis, dir)) = p.cross {
-            best_t = t;
-            best = Some(EventKind::Cell { axis, dir });
-        }
-        if let Some(grid) = &self.s.grid {
-            let particles = &self.s.particles;
-            let cached = entered
-                .filter(|_| self.world.crossing_new_cells)
-                .and_then(|_| p.pair.get())
-                .filter(|c| {
-                    c.is_none_or(|(_, j, count)| {
-                        particles.get(j as usize).is_some_and(|q| q.count == count)
-                    })
-                });
-            let mut found = cached.flatten();
-            let now = self.s.now;
-            let (ri, vi) = self.flight(&p, now);
-            let sigma = 2.0 * self.world.radius;
-            let test = |j: u32| {
-                if j as usize == i {
-                    return;
-                }
-                let q = &particles[j as usize];
-                let (rj, vj) = self.flight(q, now);
-                if let Some(s) = pair_time(ri - rj, vi - vj, sigma) {
-                    let t = now + s;
-                    if found.is_none_or(|(b, _, _)| t < b) {
-                        found = Some((t, j, q.count));
-                    }
-                }
-            };
-            match (entered, cached) {
-                (Some((axis, dir)), Some(_)) => grid.for_entered(p.cell, axis, dir, test),
-                _ => grid.for_neighbours(p.cell, test),
-            }
-            self.s.particles[i].pair = PairCache::of(found);
-            if let Some((t, j, count_j)) = found {
-                if t < best_t {
-                    best_t = t;
-                    best = Some(EventKind::Pair { j, count_j });
-                }
-            }
-        }
-        let mut own = p.own;
-        if let Some(bound) = p.plate_bound {
-            if bound <= best_t.min(own.map_or(f64::INFINITY, |o| o.0)) {
-                self.resolve_plate(i);
-                own = self.s.particles[i].own;
-            }
-        }
-        if let Some((t, w, exact)) = own {
-            if t <= best_t {
-                best_t = t;
-                best = Some(if exact {
-                    EventKind::Wall(w)
-                } else {
-                    EventKind::Recheck
-                });
-            }
-        }
-        match best {
-            Some(kind) => self.queue.push(best_t, i as u32, kind),
-            None => self.queue.remove(i as u32),
-        }
-    }
-
     // ----- the event loop -----
-
-    /// Process every event up to `target` and set the clock to it. Rebases the clock at each
-    /// period boundary on the way.
-    pub fn advance<S: Sink + ?Sized>(
-        &mut self,
-        target: SimTime,
-        sink: &mut S,
-    ) -> Result<(), SimError> {
-        while self.s.cycle < target.cycle {
-            self.advance_within(self.world.period, sink)?;
-            self.rebase();
-        }
-        self.advance_within(target.tau.max(self.s.now), sink)
-    }
-
-    /// Shift the clock back by one period (physics.md §4.6).
-    fn rebase(&mut self) {
-        // Deferred plate searches are done before the shift, from the same clock values as
-        // when they were deferred, so that deferring never changes a result.
-        for i in 0..self.s.particles.len() {
-            if self.s.particles[i].plate_bound.is_some() {
-                self.resolve_plate(i);
-            }
-        }
-        let dt = self.world.period;
-        self.s.now -= dt;
-        for p in &mut self.s.particles {
-            p.t -= dt;
-            p.t_coll -= dt;
-            if let Some(o) = &mut p.own {
-                o.0 -= dt;
-            }
-            if let Some(c) = &mut p.cross {
-                c.0 -= dt;
-            }
-            if let Some(Some(_)) = p.pair.get() {
-                p.pair.t -= dt;
-            }
-        }
-        self.queue.shift(dt);
-        self.s.cycle += 1;
-    }
 
     fn advance_within<S: Sink + ?Sized>(
         &mut self,
@@ -894,205 +485,13 @@ impl Simulation {
         Ok(())
     }
 
-    fn pair_collision<S: Sink + ?Sized>(
-        &mut self,
-        i: usize,
-        j: usize,
-        sink: &mut S,
-    ) -> Result<(), SimError> {
-        let t = self.s.now;
-        self.stream(i, t);
-        self.stream(j, t);
-        let rad = self.world.radius;
-        let (pi, pj) = (self.s.particles[i], self.s.particles[j]);
-        let dr = pi.r - pj.r;
-        let dist = dr.length();
-        self.s.stats.min_gap = self.s.stats.min_gap.min(dist - 2.0 * rad);
-        let n = dr / dist;
-        let (a, b, out, tc) = contact::pair_contact(
-            &self.world,
-            Body { v: pi.v, w: pi.w },
-            Body { v: pj.v, w: pj.w },
-            n,
-            t,
-            pi.t_coll.max(pj.t_coll),
-        );
-        match out {
-            Some(o) => {
-                if !(a.v.is_finite() && b.v.is_finite() && a.w.is_finite() && b.w.is_finite()) {
-                    return Err(SimError::NonFinite {
-                        particle: i as u32,
-                        time: self.time().absolute(self.world.period),
-                    });
-                }
-                self.s.ledger.collisional.add(o.d_energy);
-                self.s.stats.collisions[CollisionKind::BallBall.index()] += 1;
-                if tc {
-                    self.s.stats.tc_elastic += 1;
-                }
-                for (k, body) in [(i, a), (j, b)] {
-                    let p = &mut self.s.particles[k];
-                    p.v = body.v;
-                    p.w = body.w;
-                    p.t_coll = t;
-                    p.count = p.count.wrapping_add(1);
-                }
-                sink.collision(&CollisionRecord {
-                    time: self.time(),
-                    kind: CollisionKind::BallBall,
-                    i: i as u32,
-                    j: Some(j as u32),
-                    wall: None,
-                    point: pj.r + n * rad,
-                    vn: o.vn,
-                    e: o.e,
-                    beta: o.beta,
-                    tc,
-                    v_i: a.v,
-                    w_i: a.w,
-                });
-                for k in [i, j] {
-                    self.refresh_own(k);
-                    self.refresh_cross(k);
-                }
-                self.predict(i);
-                self.predict(j);
-            }
-            None => {
-                self.s.stats.grazing += 1;
-                self.predict(i);
-            }
-        }
-        Ok(())
-    }
-
-    fn wall_collision<S: Sink + ?Sized>(
-        &mut self,
-        i: usize,
-        w: WallId,
-        sink: &mut S,
-    ) -> Result<(), SimError> {
-        let t = self.s.now;
-        self.stream(i, t);
-        let world = &self.world;
-        let c = world.container;
-        let rad = world.radius;
-        let n = w.normal();
-        let phase = self.phase(t);
-        // The bottom and the lid move with the box along their normal; the others across it.
-        let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
-        let z_box = if side_or_end { 0.0 } else { c.z_box(phase) };
-        let gap = self.wall_gap(w, self.s.particles[i].r, z_box);
-        self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
-        if !side_or_end {
-            self.s.stats.max_plate_residual = self.s.stats.max_plate_residual.max(gap.abs());
-        }
-        let p = self.s.particles[i];
-        let mut r = p.r;
-        if world.position_correction {
-            r -= gap * n;
-            self.s.stats.max_correction = self.s.stats.max_correction.max(gap.abs());
-            self.s.ledger.corrections.add(gap * world.gravity.dot(n));
-        }
-        let WallContact {
-            body: a,
-            outcome: out,
-            tc,
-            floored,
-            wall_v,
-        } = contact::wall_contact(world, w, Body { v: p.v, w: p.w }, phase, t, p.t_coll);
-        let q = &mut self.s.particles[i];
-        q.r = r;
-        match out {
-            Some(o) => {
-                if !(a.v.is_finite() && a.w.is_finite()) {
-                    return Err(SimError::NonFinite {
-                        particle: i as u32,
-                        time: self.time().absolute(self.world.period),
-                    });
-                }
-                self.s.ledger.collisional.add(o.d_energy);
-                self.s.ledger.wall_work.add(wall_v.dot(a.v - p.v));
-                let kind = w.kind();
-                self.s.stats.collisions[kind.index()] += 1;
-                if tc {
-                    self.s.stats.tc_elastic += 1;
-                }
-                if floored {
-                    self.s.stats.floor_recoils += 1;
-                }
-                q.v = a.v;
-                q.w = a.w;
-                q.t_coll = t;
-                q.count = q.count.wrapping_add(1);
-                q.touching = if self.world.position_correction {
-                    Some(w)
-                } else {
-                    None
-                };
-                sink.collision(&CollisionRecord {
-                    time: self.time(),
-                    kind,
-                    i: i as u32,
-                    j: None,
-                    wall: Some(w),
-                    point: r - rad * n,
-                    vn: o.vn,
-                    e: o.e,
-                    beta: o.beta,
-                    tc,
-                    v_i: a.v,
-                    w_i: a.w,
-                });
-            }
-            None => {
-                self.s.stats.grazing += 1;
-                q.touching = None;
-            }
-        }
-        self.refresh_own(i);
-        self.refresh_cross(i);
-        self.predict(i);
-        Ok(())
-    }
-
-    fn cell_crossing(&mut self, i: usize, axis: usize, dir: i8) -> Result<(), SimError> {
-        let Some(grid) = &mut self.s.grid else {
-            return Ok(());
-        };
-        let old = self.s.particles[i].cell;
-        let mut new = old;
-        new[axis] += dir as i32;
-        if !grid.contains(new) {
-            self.s.stats.escapes += 1;
-            let r = self.state(i).r;
-            return Err(SimError::Escape {
-                particle: i as u32,
-                time: self.time().absolute(self.world.period),
-                position: r,
-            });
-        }
-        grid.remove(i as u32, old);
-        grid.insert(i as u32, new);
-        self.s.particles[i].cell = new;
-        self.s.stats.cell_crossings += 1;
-        self.refresh_cross(i);
-        self.predict_after(i, Some((axis, dir)));
-        Ok(())
-    }
-
     // ----- checks -----
 
     /// Check the energy ledger, escapes and overlaps at the current time. Updates the ledger's
     /// error and the stats; returns an error if a particle is outside the container.
     pub fn audit(&mut self) -> Result<(), SimError> {
         let (e, scale) = self.energy();
-        let l = &mut self.s.ledger;
-        let predicted =
-            l.initial + l.wall_work.value() + l.collisional.value() + l.corrections.value();
-        let err = (e - predicted).abs() / scale.max(f64::MIN_POSITIVE);
-        l.last_rel_error = err;
-        l.max_rel_error = l.max_rel_error.max(err);
+        self.s.ledger.audit(e, scale);
         let rad = self.world.radius;
         let mut first_escape = None;
         let z_box = self.z_box(self.s.now);

@@ -12,7 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::world::WallId;
+use super::world::{QueueKind, WallId};
 
 /// What a queued event is about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -71,35 +71,8 @@ impl Event {
     }
 }
 
-/// Which queue the engine uses (config key `event_queue`). Both pop the same events in the
-/// same order, so the choice changes speed only.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum QueueKind {
-    /// The calendar from [`CALENDAR_MIN_N`] particles on, the plain heap below.
-    #[default]
-    Auto,
-    Heap,
-    Calendar,
-}
-
-impl QueueKind {
-    /// Whether `n` particles get the calendar.
-    pub fn calendar(self, n: usize) -> bool {
-        match self {
-            QueueKind::Auto => n >= CALENDAR_MIN_N,
-            QueueKind::Heap => false,
-            QueueKind::Calendar => true,
-        }
-    }
-}
-
 /// `pos` of a particle whose event is in the calendar's lists, not in the heap.
 const IN_LIST: u32 = u32::MAX - 1;
-
-/// The calendar is used from this many particles on: below, the heap is small enough to stay
-/// in cache and a calendar only adds work (measured in issue 6).
-pub const CALENDAR_MIN_N: usize = 4096;
 
 /// Events per bucket the calendar aims at (N = 6e4: 6 and 16 were about 15 % faster than the
 /// heap, 1 and 2 about 5 %).
@@ -191,7 +164,7 @@ pub struct EventQueue {
 }
 
 impl EventQueue {
-    /// A queue for `n` particles: a plain heap below [`CALENDAR_MIN_N`], a calendar over a
+    /// A queue for `n` particles: a plain heap below [`super::world::CALENDAR_MIN_N`], a calendar over a
     /// heap from there on.
     pub fn with_particles(n: usize) -> EventQueue {
         EventQueue::new(n, QueueKind::Auto.calendar(n))

@@ -206,8 +206,93 @@ pub struct World {
     /// contact found before with the rest (false: search the whole neighbourhood again).
     pub crossing_new_cells: bool,
     /// The event queue (same events in the same order either way).
-    pub event_queue: super::queue::QueueKind,
+    pub event_queue: QueueKind,
     /// Clock period: the drive period, or a fixed interval for a static box. The clock is kept
     /// in `[0, period]` and rebased every period so that it never loses precision.
     pub period: f64,
 }
+
+#[cfg(test)]
+impl World {
+    /// For the engine's unit tests: a static `width` x `gap` x `height` box with every wall,
+    /// elastic smooth contacts, gravity -1 along z, no TC, no pairs, a clock period of 1.
+    pub(crate) fn test_box(width: f64, gap: f64, height: f64) -> World {
+        use crate::physics::model::{Restitution, RestitutionLaw, TcScope, TcTangential, TcWalls};
+        let mat = Material {
+            restitution: Restitution {
+                e_min: 1.0,
+                law: RestitutionLaw::Constant,
+                v_scale: 1.0,
+            },
+            mu: 0.0,
+            beta0: 0.35,
+        };
+        World {
+            radius: 0.5,
+            gravity: DVec3::new(0.0, 0.0, -1.0),
+            container: Container {
+                width,
+                gap,
+                height,
+                walls: Walls {
+                    ends: true,
+                    sides: true,
+                    lid: true,
+                },
+                amp: 0.0,
+                omega: 0.0,
+            },
+            ball: mat,
+            wall: mat,
+            bottom: mat,
+            tc: TcModel {
+                tc: 0.0,
+                scope: TcScope::All,
+                tangential: TcTangential::Smooth,
+                bottom_tangential: TcTangential::Smooth,
+                walls: TcWalls::Window,
+            },
+            v_floor: 0.0,
+            max_event_rate: 1e9,
+            root_tol: 1e-14,
+            position_correction: true,
+            plate_prefilter: true,
+            plate_band_entry: true,
+            moving_wall_slip: true,
+            wall_spin_sign: 1.0,
+            bottom_spin_sign: 1.0,
+            pairs: false,
+            cell_factor: 1.0,
+            crossing_new_cells: true,
+            event_queue: QueueKind::Auto,
+            period: 1.0,
+        }
+    }
+}
+
+/// Which queue the engine uses (config key `event_queue`). Both pop the same events in the
+/// same order, so the choice changes speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QueueKind {
+    /// The calendar from [`CALENDAR_MIN_N`] particles on, the plain heap below.
+    #[default]
+    Auto,
+    Heap,
+    Calendar,
+}
+
+impl QueueKind {
+    /// Whether `n` particles get the calendar.
+    pub fn calendar(self, n: usize) -> bool {
+        match self {
+            QueueKind::Auto => n >= CALENDAR_MIN_N,
+            QueueKind::Heap => false,
+            QueueKind::Calendar => true,
+        }
+    }
+}
+
+/// The calendar is used from this many particles on: below, the heap is small enough to stay
+/// in cache and a calendar only adds work (measured in issue 6).
+pub const CALENDAR_MIN_N: usize = 4096;

@@ -29,6 +29,12 @@ use super::{paths, RecordError, TIMELINE};
 use crate::engine::World;
 use crate::scene::{self, SceneKind, SCENES};
 
+/// The application id: one per scene, so that a saved blueprint (`blueprints/<scene>.rbl`)
+/// applies to that scene's recordings only.
+pub(crate) fn application_id(scene: &str) -> rerun::ApplicationId {
+    rerun::ApplicationId::new_or_unknown(format!("sidewall_{scene}"))
+}
+
 /// A node of a layout: a container of nodes, or a view.
 enum Node {
     Container {
@@ -412,7 +418,7 @@ pub fn write_blueprint_files(dir: &Path) -> Result<Vec<PathBuf>, RecordError> {
             &setup.world,
             setup.units.length,
             first_ball(&setup),
-            super::logger::application_id(info.name),
+            application_id(info.name),
         )
         .map_err(RecordError::Start)?;
         let sink = rerun::sink::FileSink::new(&path).map_err(|e| RecordError::Create {

@@ -23,7 +23,7 @@ use super::live::LiveSink;
 use super::sink::RrdFileSink;
 use super::{paths, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE};
 use super::{SpareSenders, Summary, HISTOGRAM_INTERVAL_S, SPIN_EVERY};
-use crate::config::BandReference;
+use crate::analysis::Band;
 use crate::engine::{CollisionKind, CollisionRecord, Container, WallId, World};
 use crate::scene::{SceneKind, Setup};
 
@@ -44,12 +44,6 @@ const KIND_COLORS: [Rgba32; 5] = [
     Rgba32::from_rgb(213, 94, 0),
     Rgba32::from_rgb(204, 121, 167),
 ];
-
-/// The application id: one per scene, so that a saved blueprint (`blueprints/<scene>.rbl`)
-/// applies to that scene's recordings only.
-pub(crate) fn application_id(scene: &str) -> rerun::ApplicationId {
-    rerun::ApplicationId::new_or_unknown(format!("sidewall_{scene}"))
-}
 
 /// The viewer URL for `--connect`: empty for the default, a bare `host:port`, or a full URL.
 pub(crate) fn connect_url(addr: &str) -> String {
@@ -115,7 +109,7 @@ fn open_stream(
     (world, length, ball): (&World, f64, [f64; 3]),
     sinks: Vec<Box<dyn LogSink>>,
 ) -> Result<RecordingStream, RecordError> {
-    let rec = RecordingStreamBuilder::new(application_id(scene))
+    let rec = RecordingStreamBuilder::new(super::blueprint::application_id(scene))
         .recording_name(name)
         .set_sinks(sinks)
         .map_err(|e| RecordError::Start(e.to_string()))?;
@@ -125,7 +119,7 @@ fn open_stream(
         world,
         length,
         ball,
-        application_id(scene),
+        super::blueprint::application_id(scene),
     )
     .map_err(RecordError::Start)?;
     rec.send_blueprint(msgs, activation);
@@ -235,9 +229,8 @@ struct Logger {
     /// Drive period, reduced units (collision times are kept as cycle + tau).
     period: f64,
     container: Container,
-    /// The measurement band, reduced heights, and what they are measured from.
-    band: (f64, f64),
-    band_reference: BandReference,
+    /// The measurement band (reduced heights), for the live histograms.
+    band: Band,
     /// Speed colours: the colour of speed / v_ref in [0, 1] at `SPEED_COLOURS` steps.
     colours: Vec<u32>,
     vx: BandHistogram,
@@ -308,8 +301,7 @@ impl Logger {
             velocity: u.velocity(),
             period: setup.world.period,
             container: *c,
-            band: (setup.params.band_lo, setup.params.band_hi),
-            band_reference: setup.params.band_reference,
+            band: Band::of_params(&setup.params, c.width),
             colours: (0..SPEED_COLOURS)
                 .map(|k| speed_color(k as f32 / (SPEED_COLOURS - 1) as f32).0 .0)
                 .collect(),
@@ -692,14 +684,9 @@ impl Logger {
             self.frames_logged += k as u64;
             return Ok(());
         }
-        let (lo, hi) = self.band;
         for (i, (head, z)) in f.heads.iter().zip(z_box).enumerate() {
-            let z_ref = match self.band_reference {
-                BandReference::Mean => 0.0,
-                BandReference::Plate => z,
-            };
             for s in &f.states[i * n..(i + 1) * n] {
-                if (lo..hi).contains(&(s.r.z - z_ref)) {
+                if self.band.contains(s.r.z, z) {
                     self.vx.push(s.v.x * vel);
                     self.vz.push(s.v.z * vel);
                 }

@@ -35,6 +35,32 @@ pub struct InspectReport {
     pub truncated: Option<String>,
 }
 
+impl InspectReport {
+    /// The report as `sidewall inspect` prints it.
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write as _;
+        let mut text = String::new();
+        let _ = writeln!(text, "{}", self.path);
+        let _ = match self.time_range_s {
+            Some((a, b)) => writeln!(text, "time range: {a} .. {b} s"),
+            None => writeln!(text, "time range: (empty)"),
+        };
+        let _ = writeln!(text, "frames: {}", self.frames);
+        let _ = writeln!(text, "collisions: {}", self.total_events);
+        for (kind, n) in &self.events {
+            let _ = writeln!(text, "  {kind:<14} {n}");
+        }
+        let _ = writeln!(text, "entities:");
+        for e in &self.entities {
+            let _ = writeln!(text, "  {e}");
+        }
+        if let Some(why) = &self.truncated {
+            let _ = writeln!(text, "truncated: {why}");
+        }
+        text
+    }
+}
+
 /// One logged collision, SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EventRow {

@@ -29,13 +29,14 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::analysis::map::{exact_density, exact_sigma};
 use crate::analysis::{
     unit_variance_constants, AnalysisError, Axis, Distribution, MeasurementResult,
 };
 use crate::config::Params;
-use crate::engine::{CollisionRecord, SimError};
-use crate::run::{run, Observer, RunOptions};
+use crate::engine::CollisionRecord;
+use crate::map::exact::{exact_density, exact_sigma};
+use crate::plan::{execute, PlanError, RunLength, RunPlan};
+use crate::run::Observer;
 use crate::scene;
 use crate::sweep::{
     self, ExecOptions, SweepError, SweepOutcome, SweepRow, SweepSpec, SweepTable, Variant, Vary,
@@ -115,7 +116,7 @@ pub enum ReproduceError {
     #[error("analysis: {0}")]
     Analysis(#[from] AnalysisError),
     #[error("single-ball run: {0}")]
-    Sim(#[from] SimError),
+    Run(#[from] PlanError),
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
     #[error("figure: {0}")]
@@ -805,17 +806,12 @@ pub fn reproduce(
         v_unit: setup.units.velocity(),
         points: Vec::new(),
     };
-    let summary = {
-        let mut obs: [&mut dyn Observer; 1] = [&mut trace];
-        run(
-            &setup,
-            &RunOptions {
-                stop: opts.stop.clone(),
-                ..RunOptions::new(SINGLE_DURATION_S)
-            },
-            &mut obs,
-        )?
+    let v0 = setup.params.initial_velocity[0];
+    let plan = RunPlan {
+        stop: opts.stop.clone(),
+        ..RunPlan::new(setup, RunLength::Seconds(SINGLE_DURATION_S))
     };
+    let summary = execute(plan, &mut [&mut trace])?.summary;
     if let Some(e) = &summary.error {
         return Err(ReproduceError::Invalid(format!(
             "single-ball run failed: {e}"
@@ -832,7 +828,6 @@ pub fn reproduce(
     model_figures(&md.table, STATED, out, ("fig1", "fig2"))?;
     model_figures(&md.table, BIZON, out, ("fig1_bizon1998", "fig2_bizon1998"))?;
     let zoom = zoom_window(&trace.points, SINGLE_DURATION_S);
-    let v0 = setup.params.initial_velocity[0];
     plot::render(
         &Fig3 {
             v0,

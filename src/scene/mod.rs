@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
 
-use crate::config::{validate_common, ConfigError, Params, Units, WallSlip};
+use crate::config::{out_of_range, validate_common, ConfigError, Params, Units, WallSlip};
 use crate::engine::{Container, ParticleState, Walls, World};
 use crate::physics::model::{Material, Restitution, RestitutionLaw, TcModel};
 
@@ -71,6 +71,14 @@ pub const SCENES: &[SceneInfo] = &[
         defaults: map_defaults,
     },
 ];
+
+/// The scenes, one line each: name and summary.
+pub fn list() -> String {
+    SCENES
+        .iter()
+        .map(|s| format!("{:<10} {}\n", s.name, s.summary))
+        .collect()
+}
 
 fn map_defaults() -> Params {
     Params {
@@ -154,14 +162,6 @@ impl Setup {
     }
 }
 
-fn out_of_range(key: &'static str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
-    ConfigError::OutOfRange {
-        key,
-        value: value.to_string(),
-        allowed: allowed.to_string(),
-    }
-}
-
 /// Build scene `info` from parameters `p` (validated here).
 pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError> {
     validate_common(p)?;
@@ -225,6 +225,7 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
         walls,
         matches!(info.kind, SceneKind::Monolayer | SceneKind::Cooling),
     )?;
+    check_grid(&world)?;
     let mut rng = SimRng::seed_from_u64(p.seed);
     let initial = match info.kind {
         SceneKind::Single | SceneKind::Plate => {
@@ -391,6 +392,30 @@ fn check_inside(world: &World, r: DVec3) -> Result<(), ConfigError> {
     };
     if !(rad..=top).contains(&r.z) {
         return Err(bad("z", rad, top, r.z));
+    }
+    Ok(())
+}
+
+/// The pair search's grid has at most this many cells (4 bytes each, 512 MiB).
+const MAX_CELLS: f64 = (1u64 << 27) as f64;
+
+/// Refuse a box whose pair-search grid would not fit in memory (checked before it is built).
+fn check_grid(world: &World) -> Result<(), ConfigError> {
+    if !world.pairs {
+        return Ok(());
+    }
+    let c = &world.container;
+    let cell = world.cell_factor * 2.0 * world.radius;
+    let cells: f64 = [c.width, c.gap, c.height + 2.0 * c.amp]
+        .iter()
+        .map(|e| (e / cell).floor().max(1.0) + 2.0)
+        .product();
+    if cells > MAX_CELLS {
+        return Err(ConfigError::DoesNotFit(format!(
+            "the {} d x {} d x {} d box needs {cells:.2e} cells of {cell} d for the pair search, \
+             more than {MAX_CELLS:.2e}: make the box smaller or cell_factor larger",
+            c.width, c.gap, c.height
+        )));
     }
     Ok(())
 }

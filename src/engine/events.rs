@@ -1,0 +1,196 @@
+//! What happens at each kind of event: a pair collision, a wall collision and a cell crossing
+//! (docs/physics.md §1-2): stream the particles to the event, apply the contact law, update the
+//! counters and the ledger, report the collision to the sink, refresh the caches and predict.
+
+use super::contact::{self, WallContact};
+use super::{CollisionKind, CollisionRecord, SimError, Simulation, Sink, WallId};
+use crate::physics::collision::Body;
+
+impl Simulation {
+    pub(super) fn pair_collision<S: Sink + ?Sized>(
+        &mut self,
+        i: usize,
+        j: usize,
+        sink: &mut S,
+    ) -> Result<(), SimError> {
+        let t = self.s.now;
+        self.stream(i, t);
+        self.stream(j, t);
+        let rad = self.world.radius;
+        let (pi, pj) = (self.s.particles[i], self.s.particles[j]);
+        let dr = pi.r - pj.r;
+        let dist = dr.length();
+        self.s.stats.min_gap = self.s.stats.min_gap.min(dist - 2.0 * rad);
+        let n = dr / dist;
+        let (a, b, out, tc) = contact::pair_contact(
+            &self.world,
+            Body { v: pi.v, w: pi.w },
+            Body { v: pj.v, w: pj.w },
+            n,
+            t,
+            pi.t_coll.max(pj.t_coll),
+        );
+        match out {
+            Some(o) => {
+                if !(a.v.is_finite() && b.v.is_finite() && a.w.is_finite() && b.w.is_finite()) {
+                    return Err(SimError::NonFinite {
+                        particle: i as u32,
+                        time: self.time().absolute(self.world.period),
+                    });
+                }
+                self.s.ledger.collisional.add(o.d_energy);
+                self.s.stats.collisions[CollisionKind::BallBall.index()] += 1;
+                if tc {
+                    self.s.stats.tc_elastic += 1;
+                }
+                for (k, body) in [(i, a), (j, b)] {
+                    let p = &mut self.s.particles[k];
+                    p.v = body.v;
+                    p.w = body.w;
+                    p.t_coll = t;
+                    p.count = p.count.wrapping_add(1);
+                }
+                sink.collision(&CollisionRecord {
+                    time: self.time(),
+                    kind: CollisionKind::BallBall,
+                    i: i as u32,
+                    j: Some(j as u32),
+                    wall: None,
+                    point: pj.r + n * rad,
+                    vn: o.vn,
+                    e: o.e,
+                    beta: o.beta,
+                    tc,
+                    v_i: a.v,
+                    w_i: a.w,
+                });
+                for k in [i, j] {
+                    self.refresh_own(k);
+                    self.refresh_cross(k);
+                }
+                self.predict(i);
+                self.predict(j);
+            }
+            None => {
+                self.s.stats.grazing += 1;
+                self.predict(i);
+            }
+        }
+        Ok(())
+    }
+
+    pub(super) fn wall_collision<S: Sink + ?Sized>(
+        &mut self,
+        i: usize,
+        w: WallId,
+        sink: &mut S,
+    ) -> Result<(), SimError> {
+        let t = self.s.now;
+        self.stream(i, t);
+        let world = &self.world;
+        let c = world.container;
+        let rad = world.radius;
+        let n = w.normal();
+        let phase = self.phase(t);
+        // The bottom and the lid move with the box along their normal; the others across it.
+        let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
+        let z_box = if side_or_end { 0.0 } else { c.z_box(phase) };
+        let gap = self.wall_gap(w, self.s.particles[i].r, z_box);
+        self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
+        if !side_or_end {
+            self.s.stats.max_plate_residual = self.s.stats.max_plate_residual.max(gap.abs());
+        }
+        let p = self.s.particles[i];
+        let mut r = p.r;
+        if world.position_correction {
+            r -= gap * n;
+            self.s.stats.max_correction = self.s.stats.max_correction.max(gap.abs());
+            self.s.ledger.corrections.add(gap * world.gravity.dot(n));
+        }
+        let WallContact {
+            body: a,
+            outcome: out,
+            tc,
+            floored,
+            wall_v,
+        } = contact::wall_contact(world, w, Body { v: p.v, w: p.w }, phase, t, p.t_coll);
+        let q = &mut self.s.particles[i];
+        q.r = r;
+        match out {
+            Some(o) => {
+                if !(a.v.is_finite() && a.w.is_finite()) {
+                    return Err(SimError::NonFinite {
+                        particle: i as u32,
+                        time: self.time().absolute(self.world.period),
+                    });
+                }
+                self.s.ledger.collisional.add(o.d_energy);
+                self.s.ledger.wall_work.add(wall_v.dot(a.v - p.v));
+                let kind = w.kind();
+                self.s.stats.collisions[kind.index()] += 1;
+                if tc {
+                    self.s.stats.tc_elastic += 1;
+                }
+                if floored {
+                    self.s.stats.floor_recoils += 1;
+                }
+                q.v = a.v;
+                q.w = a.w;
+                q.t_coll = t;
+                q.count = q.count.wrapping_add(1);
+                q.touching = if self.world.position_correction {
+                    Some(w)
+                } else {
+                    None
+                };
+                sink.collision(&CollisionRecord {
+                    time: self.time(),
+                    kind,
+                    i: i as u32,
+                    j: None,
+                    wall: Some(w),
+                    point: r - rad * n,
+                    vn: o.vn,
+                    e: o.e,
+                    beta: o.beta,
+                    tc,
+                    v_i: a.v,
+                    w_i: a.w,
+                });
+            }
+            None => {
+                self.s.stats.grazing += 1;
+                q.touching = None;
+            }
+        }
+        self.refresh_own(i);
+        self.refresh_cross(i);
+        self.predict(i);
+        Ok(())
+    }
+
+    pub(super) fn cell_crossing(&mut self, i: usize, axis: usize, dir: i8) -> Result<(), SimError> {
+        let Some(grid) = &mut self.s.grid else {
+            return Ok(());
+        };
+        let old = self.s.particles[i].cell;
+        let mut new = old;
+        new[axis] += dir as i32;
+        if !grid.contains(new) {
+            self.s.stats.escapes += 1;
+            let r = self.state(i).r;
+            return Err(SimError::Escape {
+                particle: i as u32,
+                time: self.time().absolute(self.world.period),
+                position: r,
+            });
+        }
+        grid.remove(i as u32, old);
+        grid.insert(i as u32, new);
+        self.s.particles[i].cell = new;
+        self.s.stats.cell_crossings += 1;
+        self.refresh_cross(i);
+        self.predict_after(i, Some((axis, dir)));
+        Ok(())
+    }
+}
