@@ -186,31 +186,23 @@ def load_frames(store) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------------------------
 
 
-def sample_frames(t_ns, params, sim_time_s, observations=None):
+def sample_frames(t_ns, params, sim_time_s):
     """Indices of the frames at the measurement's sample instants, and the instants' numbers.
 
     The instants are t = (k + j/phases)/f for cycles k >= warmup_cycles and j = 0..phases-1,
     i.e. t = m / (f * phases) with m = k * phases + j. A frame is at an instant when
-    t * f * phases is within 1e-6 of an integer m (frame times are stored in ns).
-
-    The instant exactly at the end of the run (t = sim_time_s) is measured by the simulator
-    only when its clock lands on it exactly, which depends on floating-point rounding
-    (e.g. yes for 200 cycles, no for 300). If the summary's per-phase observation counts say
-    the run took one instant fewer than the recording has frames for, that last one is dropped.
+    t * f * phases is within 1e-6 of an integer m (frame times are stored in ns). The run
+    samples the instants before its end, t < sim_time_s: the instant at the end itself is
+    the first of whatever continues the run (a resumed run), so it is left out here too.
     """
     f, phases = params["frequency"], params["phases"]
     x = t_ns * 1e-9 * f * phases
     m = np.rint(x)
     on_grid = np.abs(x - m) < 1e-6
-    keep = on_grid & (m >= params["warmup_cycles"] * phases)
+    before_end = m < sim_time_s * f * phases - 1e-6
+    keep = on_grid & before_end & (m >= params["warmup_cycles"] * phases)
     idx = np.flatnonzero(keep)
-    note = None
-    if observations is not None and len(idx) == observations + 1:
-        t_last = m[idx[-1]] / (f * phases)
-        if abs(t_last - sim_time_s) < 1e-9:
-            idx = idx[:-1]
-            note = f"the run did not sample the instant at its end, t = {t_last:g} s: left out"
-    return idx, m[idx].astype(np.int64), note
+    return idx, m[idx].astype(np.int64)
 
 
 def band_mask(z, m, params):
@@ -371,15 +363,13 @@ def main(argv=None) -> int:
         if measurement.get("phases"):
             observations = sum(p["observations"] for p in measurement["phases"])
         f, phases = params["frequency"], params["phases"]
-        idx, m, note = sample_frames(t_ns, params, summary.get("sim_time_s", math.inf), observations)
+        idx, m = sample_frames(t_ns, params, summary.get("sim_time_s", math.inf))
         ref = {"mean": "the plate's mean position", "plate": "the plate"}[params["band_reference"]]
         print(f"\nband {params['band_lo']:g} <= z/d < {params['band_hi']:g} above {ref}, "
               f"{phases} instants per cycle, cycles >= {params['warmup_cycles']}")
         if params.get("velocity_estimator", "instantaneous") != "instantaneous":
             print(f"  note: the run used the {params['velocity_estimator']} velocity estimator; "
                   "the recording holds instantaneous velocities")
-        if note:
-            print(f"  note: {note}")
         # Instants the run sampled for which the recording has no frame (e.g. a frame rate
         # that is not a multiple of f * phases).
         if len(idx) and observations is not None and len(idx) < observations:

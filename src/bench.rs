@@ -241,7 +241,7 @@ fn recording_row(duration_s: f64, pairs: usize) -> Result<BenchRow, BenchError> 
     Ok(BenchRow {
         case: "monolayer, recording".into(),
         settings: format!(
-            "{:.0} cycles, 1000 frames/s, every collision; {:.1} MB per sim s; median of {pairs} pairs, {off:.2} s off",
+            "{} cycles, 1000 frames/s, every collision; {:.1} MB per sim s; median of {pairs} pairs, {off:.2} s off",
             s.cycles,
             bytes as f64 / 1e6 / s.sim_time_s
         ),

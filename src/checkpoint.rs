@@ -30,6 +30,10 @@ pub struct Checkpoint {
     pub parameters: Params,
     /// The run's end, simulated seconds.
     pub duration_s: f64,
+    /// The run's end in cycles, when it was given in cycles (absent in checkpoints written
+    /// before it existed: the end is then `duration_s`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_cycle: Option<u64>,
     pub frame_rate: f64,
     pub samples: bool,
     pub engine: EngineState,
@@ -65,13 +69,13 @@ pub enum CheckpointError {
 }
 
 impl Checkpoint {
-    /// Capture a run.
+    /// Capture a run that ends at `duration_s` (or, given in cycles, at `end_cycle`).
     pub fn capture(
         setup: &Setup,
         sim: &Simulation,
         schedule: &Schedule,
         observers: &[&mut dyn Observer],
-        duration_s: f64,
+        (duration_s, end_cycle): (f64, Option<u64>),
         frame_rate: f64,
         samples: bool,
     ) -> Checkpoint {
@@ -81,6 +85,7 @@ impl Checkpoint {
             scene: setup.scene.to_string(),
             parameters: setup.params.clone(),
             duration_s,
+            end_cycle,
             frame_rate,
             samples,
             engine: sim.save_state(),

@@ -56,7 +56,7 @@ pub enum Command {
 /// What to record and where (shared by `run` and `resume`).
 #[derive(Debug, Args, Clone)]
 pub struct OutputArgs {
-    /// Recording to write (default: recordings/SCENE-seedSEED.rrd).
+    /// Recording to write (default: recordings/SCENE-seedSEED.rrd, replaced by a rerun).
     #[arg(long, value_name = "PATH.rrd")]
     pub out: Option<PathBuf>,
     /// Do not write a recording (with --connect: stream to the viewer only).
@@ -76,9 +76,10 @@ pub struct OutputArgs {
     /// Also stream to a running Rerun viewer (default address, or ADDR / URL).
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
     pub connect: Option<String>,
-    /// Write the JSON summary here (otherwise it goes to stdout).
-    #[arg(long, value_name = "PATH.json")]
-    pub summary: Option<PathBuf>,
+    /// Write the JSON summary here (alone: recordings/SCENE-seedSEED.json; otherwise it goes
+    /// to stdout).
+    #[arg(long, value_name = "PATH.json", num_args = 0..=1)]
+    pub summary: Option<Option<PathBuf>>,
     /// Write a checkpoint every N cycles (see --checkpoint).
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub checkpoint_every: u64,
@@ -88,7 +89,8 @@ pub struct OutputArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Overwrite existing output files.
+    /// Overwrite output files named on the command line (files at default paths are always
+    /// replaced).
     #[arg(long)]
     pub force: bool,
 }
@@ -205,6 +207,8 @@ pub struct Job {
     pub summary: Option<PathBuf>,
     /// The recording's file, if one is written.
     pub recording: Option<PathBuf>,
+    /// Existing files at default paths that the run replaces.
+    pub replaced: Vec<PathBuf>,
 }
 
 /// The job of `sidewall run` for a resolved (MD) scene.
@@ -226,7 +230,7 @@ pub fn resume_job(args: &ResumeArgs, stop: Arc<AtomicBool>) -> Result<Job, CliEr
 }
 
 /// The outputs of a run or resume: default paths under `recordings/`, the overwrite rule
-/// ([`check_output`]), the recorder, checkpoints and the band measurement.
+/// ([`Outputs`]), the recorder, checkpoints and the band measurement.
 fn job(
     o: &OutputArgs,
     setup: Setup,
@@ -235,35 +239,21 @@ fn job(
     stop: Arc<AtomicBool>,
 ) -> Result<Job, CliError> {
     validate_output(o)?;
-    let stem = format!("{}-seed{}", setup.scene, setup.params.seed);
-    let default_dir = Path::new(DEFAULT_DIR);
-    let recording = (!o.no_record).then(|| {
-        o.out
-            .clone()
-            .unwrap_or_else(|| default_dir.join(format!("{stem}.rrd")))
-    });
-    let checkpoint = (o.checkpoint_every > 0).then(|| Checkpointing {
-        path: o
-            .checkpoint
-            .clone()
-            .unwrap_or_else(|| default_dir.join(format!("{stem}.ckpt.toml"))),
-        every: o.checkpoint_every,
-    });
-    let uses_default_dir =
-        (o.out.is_none() && !o.no_record) || (o.checkpoint.is_none() && o.checkpoint_every > 0);
-    if uses_default_dir && !default_dir.exists() {
-        create_dir(default_dir)?;
-    }
-    for p in [
-        o.summary.as_ref(),
-        recording.as_ref(),
-        checkpoint.as_ref().map(|c| &c.path),
-    ]
-    .into_iter()
-    .flatten()
-    {
-        check_output(p, o.force)?;
-    }
+    let mut files = Outputs::new(&setup, o.force);
+    let summary = files.summary(o.summary.as_ref().map(Option::as_deref))?;
+    let recording = if o.no_record {
+        None
+    } else {
+        Some(files.file(o.out.as_deref(), "rrd")?)
+    };
+    let checkpoint = if o.checkpoint_every > 0 {
+        Some(Checkpointing {
+            path: files.file(o.checkpoint.as_deref(), "ckpt.toml")?,
+            every: o.checkpoint_every,
+        })
+    } else {
+        None
+    };
     let record = (recording.is_some() || o.connect.is_some()).then(|| RecordConfig {
         out: recording.clone(),
         connect: o.connect.clone(),
@@ -283,9 +273,62 @@ fn job(
     .measured(MEASUREMENT_BLOCKS);
     Ok(Job {
         plan,
-        summary: o.summary.clone(),
+        summary,
         recording,
+        replaced: files.replaced,
     })
+}
+
+/// The overwrite rule of `run` and `resume`: a file at its default path
+/// (`recordings/SCENE-seedSEED.EXT`) is replaced, as a rerun of the same command expects; a file
+/// named on the command line is not replaced without `--force`.
+pub struct Outputs {
+    stem: String,
+    force: bool,
+    /// Existing files at default paths that the run replaces.
+    pub replaced: Vec<PathBuf>,
+}
+
+impl Outputs {
+    /// The outputs of a run of `setup`; `force` replaces named files too.
+    pub fn new(setup: &Setup, force: bool) -> Outputs {
+        Outputs {
+            stem: format!("{}-seed{}", setup.scene, setup.params.seed),
+            force,
+            replaced: Vec::new(),
+        }
+    }
+
+    /// The file named `given`, or the default `recordings/STEM.EXT` (the directory created).
+    pub fn file(&mut self, given: Option<&Path>, ext: &str) -> Result<PathBuf, CliError> {
+        match given {
+            Some(p) => {
+                check_output(p, self.force)?;
+                Ok(p.to_path_buf())
+            }
+            None => {
+                let dir = Path::new(DEFAULT_DIR);
+                if !dir.exists() {
+                    create_dir(dir)?;
+                }
+                let p = dir.join(format!("{}.{ext}", self.stem));
+                check_output(&p, true)?;
+                if p.exists() {
+                    self.replaced.push(p.clone());
+                }
+                Ok(p)
+            }
+        }
+    }
+
+    /// The summary's file: `--summary PATH`, `--summary` alone for the default path, or none
+    /// (stdout).
+    pub fn summary(&mut self, given: Option<Option<&Path>>) -> Result<Option<PathBuf>, CliError> {
+        match given {
+            None => Ok(None),
+            Some(p) => self.file(p, "json").map(Some),
+        }
+    }
 }
 
 /// Where `run` and `resume` put what they are not told where to put.

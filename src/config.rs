@@ -19,7 +19,7 @@ pub const G_STANDARD: f64 = 9.80665;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BandReference {
-    /// Above the plate's mean position (default; physics.md §7.4).
+    /// Above the plate's mean position (default; docs/physics.md §7.4).
     Mean,
     /// Above the instantaneous plate.
     Plate,
@@ -32,7 +32,7 @@ pub enum WallSlip {
     /// The walls move with the box, so the slip includes the box velocity (physical; default).
     Moving,
     /// The slip ignores the walls' motion, as the rotating model of the 1998 Bizon et al. code
-    /// does (physics.md §1.7.3): for comparison with results from that code lineage.
+    /// does (docs/physics.md §1.7.3): for comparison with results from that code lineage.
     Static,
 }
 

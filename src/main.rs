@@ -97,6 +97,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn replacing(files: &[std::path::PathBuf]) {
+    for f in files {
+        eprintln!("replacing {}", f.display());
+    }
+}
+
 fn stop_flag() -> Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = stop.clone();
@@ -120,12 +126,12 @@ fn run_command(args: &RunArgs) -> Result<ExitCode> {
 /// The paper's discrete map model: no engine, no recording; a summary with the same measurement
 /// fields as an MD run.
 fn map_command(setup: &Setup, o: &OutputArgs) -> Result<ExitCode> {
-    if let Some(p) = &o.summary {
-        check_output(p, o.force)?;
-    }
+    let mut files = cli::Outputs::new(setup, o.force);
+    let path = files.summary(o.summary.as_ref().map(Option::as_deref))?;
+    replacing(&files.replaced);
     let summary = map::run_scene(&setup.params)?;
     let json = serde_json::to_string_pretty(&summary)? + "\n";
-    match &o.summary {
+    match &path {
         Some(path) => {
             write_atomic(path, &json)?;
             let m = &summary.measurement;
@@ -141,6 +147,7 @@ fn map_command(setup: &Setup, o: &OutputArgs) -> Result<ExitCode> {
 
 /// Run a job of `run` or `resume`, write its summary, report, and choose the exit code.
 fn finish(job: Job) -> Result<ExitCode> {
+    replacing(&job.replaced);
     let run = plan::execute(job.plan, &mut [])?;
     let s = &run.summary;
     let json = serde_json::to_string_pretty(s)? + "\n";

@@ -198,10 +198,13 @@ pub fn resume(
     let cp = Checkpoint::read(path)?;
     let saved_frame_rate = cp.frame_rate;
     let observers = cp.observers.clone();
-    let default_end = cp.duration_s;
+    let default_end = match cp.end_cycle {
+        Some(c) => RunLength::Cycles(c),
+        None => RunLength::Seconds(cp.duration_s),
+    };
     let (setup, sim, mut schedule) = cp.resume(path, &mut [])?;
     let length = match (duration, cycles) {
-        (None, None) => RunLength::Seconds(default_end),
+        (None, None) => default_end,
         _ => RunLength::from_flags(cycles, duration, &setup)?,
     };
     let end_s = length.seconds(setup.params.frequency);
@@ -280,6 +283,10 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
         progress,
         stop,
         checkpoint_every: checkpoint.as_ref().map_or(0, |c| c.every),
+        end_cycle: match length {
+            RunLength::Cycles(c) => Some(c),
+            RunLength::Seconds(_) => None,
+        },
     };
     let mut observers: Vec<&mut dyn Observer> = Vec::with_capacity(extra.len() + 2);
     for o in extra.iter_mut() {
@@ -310,7 +317,7 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
             sim,
             sched,
             obs,
-            duration_s,
+            (duration_s, opts.end_cycle),
             opts.frame_rate,
             opts.samples,
         )

@@ -89,6 +89,9 @@ pub struct RunOptions {
     pub stop: Arc<AtomicBool>,
     /// Call the checkpoint function every this many cycles (0: never).
     pub checkpoint_every: u64,
+    /// A run given in whole cycles ends exactly at the start of this cycle (`duration_s` is
+    /// then only for the progress bar); `None`: at `duration_s`.
+    pub end_cycle: Option<u64>,
 }
 
 impl RunOptions {
@@ -102,6 +105,7 @@ impl RunOptions {
             progress: false,
             stop: Arc::new(AtomicBool::new(false)),
             checkpoint_every: 0,
+            end_cycle: None,
         }
     }
 }
@@ -183,6 +187,43 @@ pub struct LiveStream {
     pub messages_dropped: u64,
 }
 
+/// Drive cycles simulated: a whole number when the run ended on a cycle boundary (always for a
+/// run given in cycles), else the fraction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Cycles {
+    Whole(u64),
+    Fraction(f64),
+}
+
+impl Cycles {
+    /// At time `t` of a driven (or, `driven` false, undriven: 0) run, `fraction` cycles.
+    pub fn at(t: SimTime, driven: bool, fraction: f64) -> Cycles {
+        match (driven, t.tau == 0.0) {
+            (false, _) => Cycles::Whole(0),
+            (true, true) => Cycles::Whole(t.cycle),
+            (true, false) => Cycles::Fraction(fraction),
+        }
+    }
+
+    /// As a number.
+    pub fn value(self) -> f64 {
+        match self {
+            Cycles::Whole(c) => c as f64,
+            Cycles::Fraction(f) => f,
+        }
+    }
+}
+
+impl std::fmt::Display for Cycles {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Cycles::Whole(c) => write!(f, "{c}"),
+            Cycles::Fraction(x) => write!(f, "{x:.2}"),
+        }
+    }
+}
+
 /// The JSON summary of a run (schema documented in the README).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -191,7 +232,7 @@ pub struct Summary {
     pub seed: u64,
     pub parameters: Params,
     pub sim_time_s: f64,
-    pub cycles: f64,
+    pub cycles: Cycles,
     pub wall_time_s: f64,
     pub events: EventCounts,
     pub collisions: u64,
@@ -287,10 +328,18 @@ impl Schedule {
     /// The schedule of a run starting now: frame 0 and phase 0 of cycle 0 at t = 0.
     pub fn starting_at(now: SimTime, period: f64, frame_step: f64, phases: u32) -> Schedule {
         let t0 = now.absolute(period);
+        // The first frame at or after now (a run resumed exactly on a frame instant, as one
+        // ending on a cycle boundary is, records that instant).
         let next_frame = if t0 == 0.0 || !frame_step.is_finite() {
             0
         } else {
-            (t0 / frame_step).floor() as u64 + 1
+            // Within the driver's frame tolerance of a frame instant, that frame.
+            let k = t0 / frame_step;
+            if (k.round() - k).abs() * frame_step <= 1e-9 * period {
+                k.round() as u64
+            } else {
+                k.ceil() as u64
+            }
         };
         let sample_period = period / phases as f64;
         let j = if now.tau == 0.0 {
@@ -351,7 +400,12 @@ pub fn run_sim(
     let period = setup.world.period;
     let period_s = period * t_unit;
     let end_s = opts.duration_s;
-    let end = SimTime::from_absolute(end_s / t_unit, period);
+    // Samples are taken in [start, end): the instant of the end itself belongs to what follows
+    // (a resumed run takes it), so the number of samples never depends on rounding.
+    let end = match opts.end_cycle {
+        Some(cycle) => SimTime { cycle, tau: 0.0 },
+        None => SimTime::from_absolute(end_s / t_unit, period),
+    };
     let phases = setup.params.phases.max(1);
     let sample_period = period / phases as f64;
     let frame_step = if opts.frame_rate > 0.0 {
@@ -432,7 +486,8 @@ pub fn run_sim(
             error = Some(e.to_string());
             break;
         }
-        let is_sample = opts.samples && target == sample_t;
+        let at_sample = target == sample_t && target < end;
+        let is_sample = opts.samples && at_sample;
         let is_frame =
             frame_abs.is_finite() && (target.absolute(period) - frame_abs).abs() <= 1e-9 * period;
         let at_boundary = target.tau == 0.0;
@@ -518,7 +573,7 @@ pub fn run_sim(
                 o.observe(&obs);
             }
         }
-        if target == sample_t {
+        if at_sample {
             sched.next_sample.1 += 1;
         }
         if is_frame {
@@ -593,11 +648,11 @@ pub fn run_sim(
         seed: setup.params.seed,
         parameters: setup.params.clone(),
         sim_time_s,
-        cycles: if setup.params.frequency > 0.0 {
-            sim_time_s / period_s
-        } else {
-            0.0
-        },
+        cycles: Cycles::at(
+            sim.time(),
+            setup.params.frequency > 0.0,
+            sim_time_s / period_s,
+        ),
         wall_time_s: wall,
         events,
         collisions: events.collisions(),

@@ -40,9 +40,17 @@ fn resume_matches(scene: &str, sets: &[&str], cycles: u64) {
     let stop = half_opts.stop.clone();
     let mut written = 0;
     let mut write = |sim: &Simulation, sched: &Schedule, obs: &[&mut dyn Observer]| {
-        Checkpoint::capture(&s, sim, sched, obs, full_opts.duration_s, 200.0, false)
-            .write(&path)
-            .map_err(|e| e.to_string())?;
+        Checkpoint::capture(
+            &s,
+            sim,
+            sched,
+            obs,
+            (full_opts.duration_s, None),
+            200.0,
+            false,
+        )
+        .write(&path)
+        .map_err(|e| e.to_string())?;
         written += 1;
         // Stop right after the checkpoint, as a killed run would.
         stop.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -103,8 +111,16 @@ fn other_formats_are_named() {
     let s = setup("single", &[]);
     let sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
     let sched = Schedule::starting_at(sim.time(), s.world.period, f64::INFINITY, 1);
-    let text =
-        toml::to_string(&Checkpoint::capture(&s, &sim, &sched, &[], 1.0, 0.0, false)).unwrap();
+    let text = toml::to_string(&Checkpoint::capture(
+        &s,
+        &sim,
+        &sched,
+        &[],
+        (1.0, None),
+        0.0,
+        false,
+    ))
+    .unwrap();
     let dir = std::env::temp_dir().join(format!("sidewall-ckpt-format-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("old.toml");
@@ -170,7 +186,7 @@ fn open_displacement_samples_survive_a_checkpoint() {
             return Ok(());
         }
         open_at_checkpoint = sched.open.len();
-        Checkpoint::capture(&s, sim, sched, obs, duration, 0.0, true)
+        Checkpoint::capture(&s, sim, sched, obs, (duration, None), 0.0, true)
             .write(&path)
             .map_err(|e| e.to_string())?;
         stop.store(true, std::sync::atomic::Ordering::Relaxed);

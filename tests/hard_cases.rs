@@ -309,7 +309,7 @@ fn soak_hundred_million_collisions_with_resume() {
                 sim,
                 sched,
                 obs,
-                opts.duration_s,
+                (opts.duration_s, None),
                 0.0,
                 false,
             ))

@@ -1,4 +1,4 @@
-//! Physical laws the engine must obey (physics.md §5): analytic impact sequences, the sidewall
+//! Physical laws the engine must obey (docs/physics.md §5): analytic impact sequences, the sidewall
 //! staircase, conservation in the elastic limits, Haff's law and the rough-sphere cooling ratio,
 //! a long monolayer run, and determinism. Long checks are `#[ignore]` and run in CI in release.
 
@@ -37,7 +37,7 @@ fn drop_impacts(sets: &[&str], count: usize) -> Vec<(f64, f64, bool)> {
     out
 }
 
-/// physics.md §5.6: constant e = 0.7, no TC: t_1 = sqrt 2, t_{k+1} = t_k + 2 e^k sqrt 2.
+/// docs/physics.md §5.6: constant e = 0.7, no TC: t_1 = sqrt 2, t_{k+1} = t_k + 2 e^k sqrt 2.
 #[test]
 fn static_plate_drop_constant_restitution() {
     let got = drop_impacts(&["restitution_law=constant", "tc=0"], 25);
@@ -58,7 +58,7 @@ fn static_plate_drop_constant_restitution() {
     }
 }
 
-/// physics.md §5.6: e(v) law with TC. The reference sequence is computed here from §2: each
+/// docs/physics.md §5.6: e(v) law with TC. The reference sequence is computed here from §2: each
 /// impact speed, e(v), the next flight time; TC engages once a flight is shorter than t_c, after
 /// which the hops are elastic with a constant period.
 #[test]
@@ -108,7 +108,7 @@ fn sidewall_world(mu_w: f64) -> World {
     common::bare_world([1000.0, 1.1, 1000.0], 0.7, 0.5, mu_w, false, 1000.0)
 }
 
-/// physics.md §5.9: a ball rattling between two sidewalls (no gravity): v_x is a staircase.
+/// docs/physics.md §5.9: a ball rattling between two sidewalls (no gravity): v_x is a staircase.
 /// Reference: the scalar per-collision map of §5.9 (sticking/sliding, alternating walls),
 /// computed here independently of the engine's vector algebra; plus the printed table.
 #[test]
@@ -166,7 +166,7 @@ fn sidewall_staircase() {
             t += 0.1 / vy.abs();
         }
         if mu == 0.5 {
-            // The table of physics.md §5.9 (printed to 4-6 digits).
+            // The table of docs/physics.md §5.9 (printed to 4-6 digits).
             let table = [
                 (0.2500, 0.830000, -0.140000, 0.425000, -0.4050),
                 (0.9643, 0.711000, 0.098000, 0.127500, -0.6681),
@@ -231,7 +231,7 @@ const ELASTIC: [&str; 6] = [
     "min_recoil_speed=0",
 ];
 
-/// physics.md §5.2: e = 1, mu = 0 in a static box under gravity: energy conserved over 10^6
+/// docs/physics.md §5.2: e = 1, mu = 0 in a static box under gravity: energy conserved over 10^6
 /// collisions.
 #[test]
 #[ignore]
@@ -241,7 +241,7 @@ fn elastic_smooth_conserves_energy() {
     conservation_check(&sets, 1_000_000, 1e-10);
 }
 
-/// physics.md §5.3: e = 1, beta0 = 1, huge mu: perfectly rough and elastic, translational plus
+/// docs/physics.md §5.3: e = 1, beta0 = 1, huge mu: perfectly rough and elastic, translational plus
 /// rotational energy conserved.
 #[test]
 #[ignore]
@@ -317,7 +317,7 @@ fn slope(points: &[(f64, f64)]) -> f64 {
     sxy / sxx
 }
 
-/// physics.md §5.4: Haff's law per collision: ln T = ln T0 - (1 - e^2) c / 3, within 3 %.
+/// docs/physics.md §5.4: Haff's law per collision: ln T = ln T0 - (1 - e^2) c / 3, within 3 %.
 #[test]
 #[ignore]
 fn haff_law_smooth_spheres() {
@@ -338,7 +338,7 @@ fn haff_law_smooth_spheres() {
     assert!((k / want - 1.0).abs() < 0.03, "slope {k} vs {want}");
 }
 
-/// physics.md §5.5: rough spheres (e = 0.9, beta = 0) reach T_rot / T_tr = 0.573792 within 5 %.
+/// docs/physics.md §5.5: rough spheres (e = 0.9, beta = 0) reach T_rot / T_tr = 0.573792 within 5 %.
 #[test]
 #[ignore]
 fn rough_spheres_cooling_ratio() {

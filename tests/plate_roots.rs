@@ -1,4 +1,4 @@
-//! The oscillating-plate root finder against a brute-force scan (physics.md §5.7): thousands of
+//! The oscillating-plate root finder against a brute-force scan (docs/physics.md §5.7): thousands of
 //! random states at Gamma = 20, constructed near-grazing contacts, and starts just after a plate
 //! collision, where a naive finder re-detects the contact it just processed or misses the
 //! re-collision after a tiny recoil.

@@ -1,5 +1,5 @@
 //! Property tests (proptest) of the collision operator and the contact predictions: random
-//! pairs and wall states must conserve what the physics conserves (physics.md §1.5), obey the
+//! pairs and wall states must conserve what the physics conserves (docs/physics.md §1.5), obey the
 //! restitution and Coulomb bounds, and predicted contacts must be in the future and at contact.
 
 use glam::DVec3;
@@ -58,7 +58,7 @@ proptest! {
         let jn = j.dot(n).abs();
         let jt = (j - j.dot(n) * n).length();
         prop_assert!(jt <= mu * jn * (1.0 + 1e-12) + 1e-14);
-        // Energy change equals the closed form of physics.md §1.5.
+        // Energy change equals the closed form of docs/physics.md §1.5.
         let e0 = kinetic_energy(vi, wi, R) + kinetic_energy(vj, wj, R);
         let e1 = kinetic_energy(a.v, a.w, R) + kinetic_energy(b.v, b.w, R);
         prop_assert!(((e1 - e0) - o.d_energy).abs() <= 1e-12 * (1.0 + e0));

@@ -1,6 +1,6 @@
 //! Fits of the stretched exponential P(c) = a exp(-B |c|^alpha) (paper eq. 1, c = v / sigma) to
 //! a folded distribution, and the paper's local exponent: the slope of ln(-ln(P / a)) versus
-//! ln |c| over 1.0 <= ln |c| <= 1.6 (physics.md §6).
+//! ln |c| over 1.0 <= ln |c| <= 1.6 (docs/physics.md §6).
 //!
 //! Owns the estimators and their formal (statistical, independent-bin) errors. Block errors of
 //! correlated data are the measurement's business ([`super::measure`]).
@@ -118,7 +118,7 @@ pub struct LocalAlpha {
     pub points: usize,
 }
 
-/// A unit-variance stretched exponential's constants (physics.md §6):
+/// A unit-variance stretched exponential's constants (docs/physics.md §6):
 /// B = [Gamma(3/alpha) / Gamma(1/alpha)]^{alpha/2}, a = alpha B^{1/alpha} / (2 Gamma(1/alpha)).
 /// Returns `(a, B)`.
 pub fn unit_variance_constants(alpha: f64) -> (f64, f64) {

@@ -19,7 +19,7 @@ impl Simulation {
         self.advance_within(target.tau.max(self.s.now), sink)
     }
 
-    /// Shift the clock back by one period (physics.md §4.6).
+    /// Shift the clock back by one period (docs/physics.md §4.6).
     pub(super) fn rebase(&mut self) {
         // Deferred plate searches are done before the shift, from the same clock values as
         // when they were deferred, so that deferring never changes a result.

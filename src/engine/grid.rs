@@ -1,4 +1,4 @@
-//! The cell grid for neighbour search (physics.md §3.6): a regular grid of cells at least one
+//! The cell grid for neighbour search (docs/physics.md §3.6): a regular grid of cells at least one
 //! diameter wide over the region particle centres can reach. Axes with a single cell (y in the
 //! monolayer) need no crossing events. Membership is logical: a particle changes cell only at its
 //! crossing events, never because of where round-off puts it.

@@ -1,6 +1,6 @@
 //! The event-driven engine: particle state with lazy per-particle times, the event loop, the
 //! clock that is rebased every period, the energy ledger and the run-away guard
-//! (physics.md §3.7-3.8, §4).
+//! (docs/physics.md §3.7-3.8, §4).
 //!
 //! Owns the simulation state and its evolution. Does no I/O: collisions leave through a
 //! [`Sink`], snapshots are copied out on request, and errors are returned, never printed.

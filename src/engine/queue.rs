@@ -1,7 +1,7 @@
 //! The event queue: one pending event per particle in an indexed binary min-heap ordered by
 //! (time, sequence number). Predicting a particle again replaces its event in place (sift up or
 //! down), so the heap never holds stale entries and stays N long; ties are broken by insertion
-//! order, so a run is deterministic (physics.md §4.4, the role of Bizon's and DynamO's
+//! order, so a run is deterministic (docs/physics.md §4.4, the role of Bizon's and DynamO's
 //! per-particle event lists with a tournament tree).
 //!
 //! A tournament tree was measured against this heap (issue 6): its fixed path up to the root

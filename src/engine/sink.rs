@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::world::{CollisionKind, WallId};
 
 /// Simulation time as a whole number of clock periods plus the time within the current period.
-/// Kept apart so that the phase never loses precision on long runs (physics.md §4.6).
+/// Kept apart so that the phase never loses precision on long runs (docs/physics.md §4.6).
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Serialize, Deserialize)]
 pub struct SimTime {
     pub cycle: u64,

@@ -176,13 +176,13 @@ pub struct World {
     /// Ball-bottom contacts.
     pub bottom: Material,
     pub tc: TcModel,
-    /// Minimum recoil speed off a wall that pushes the ball back (physics.md §3.5).
+    /// Minimum recoil speed off a wall that pushes the ball back (docs/physics.md §3.5).
     pub v_floor: f64,
     /// Run-away guard: maximum events per particle per unit time.
     pub max_event_rate: f64,
     /// Plate root polish tolerance on time.
     pub root_tol: f64,
-    /// Put a particle exactly onto the wall after a wall collision (physics.md §4.2).
+    /// Put a particle exactly onto the wall after a wall collision (docs/physics.md §4.2).
     pub position_correction: bool,
     /// A ball far above the plate gets the time it enters the plate's band of motion instead
     /// of a plate root (searched then, if its trajectory has not changed before).

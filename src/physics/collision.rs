@@ -1,11 +1,11 @@
 //! The collision operator: Walton's three-parameter model (e, mu, beta0) for rough inelastic
-//! spheres, for sphere-sphere and sphere-wall contacts (physics.md §1).
+//! spheres, for sphere-sphere and sphere-wall contacts (docs/physics.md §1).
 //!
 //! Owns the impulse algebra only: it takes velocities, spins and a contact normal and returns the
 //! post-collision state together with the coefficients actually used and the exact energy change.
 //! It knows nothing about time, walls' positions, TC or the event queue (see `physics::model`).
 //!
-//! Conventions (physics.md §1.1, §1.4): for a pair, `n` points from j to i and the contact-point
+//! Conventions (docs/physics.md §1.1, §1.4): for a pair, `n` points from j to i and the contact-point
 //! relative velocity is `u = (v_i - v_j) - R (w_i + w_j) x n`; for a wall, `n` points from the wall
 //! into the sphere and `u = (v - V_w) - R w x n`. Approaching means `u.n < 0`. Mass is 1 and the
 //! moment of inertia is `Q R^2` (solid sphere, `Q = 2/5`).
@@ -14,7 +14,7 @@ use glam::DVec3;
 
 /// Moment-of-inertia factor of a solid sphere, `I = Q m R^2`.
 pub const Q: f64 = 0.4;
-/// `1 + 1/Q = 7/2`, the factor in Walton's sliding criterion (physics.md §1.2).
+/// `1 + 1/Q = 7/2`, the factor in Walton's sliding criterion (docs/physics.md §1.2).
 const ONE_PLUS_INV_Q: f64 = 1.0 + 1.0 / Q;
 
 /// What a collision used and what it did, for the event stream and the energy ledger.
@@ -34,10 +34,10 @@ pub struct Outcome {
 }
 
 /// How the coefficients of one contact are chosen: the caller resolves e (restitution law, TC)
-/// and hands the friction parameters here, because beta depends on e (physics.md §2.3).
+/// and hands the friction parameters here, because beta depends on e (docs/physics.md §2.3).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Tangential {
-    /// Walton's rule `beta = min(beta0, -1 + mu (1+e)(7/2)|u.n|/|u_t|)` (physics.md §1.2).
+    /// Walton's rule `beta = min(beta0, -1 + mu (1+e)(7/2)|u.n|/|u_t|)` (docs/physics.md §1.2).
     Walton { mu: f64, beta0: f64 },
     /// A fixed beta (TC's "elastic" variants: -1 smooth, +1 perfectly rough).
     Fixed(f64),
@@ -50,7 +50,7 @@ impl Tangential {
         match self {
             Tangential::Fixed(b) => b,
             Tangential::Walton { mu, beta0 } => {
-                // [BZ] and physics.md §1.2: no slip means no tangential impulse.
+                // [BZ] and docs/physics.md §1.2: no slip means no tangential impulse.
                 if slip <= 0.0 || mu <= 0.0 {
                     -1.0
                 } else {
@@ -68,7 +68,7 @@ pub struct Body {
     pub w: DVec3,
 }
 
-/// Pair collision (physics.md §1.3). `n` is the unit normal from j to i, `radius` is R.
+/// Pair collision (docs/physics.md §1.3). `n` is the unit normal from j to i, `radius` is R.
 /// `e_of_vn` maps the normal approach speed to the restitution to use.
 /// Returns `None` when the pair is not approaching (`u.n >= 0`): no impulse is applied.
 #[inline]
@@ -112,7 +112,7 @@ pub fn collide_pair(
     })
 }
 
-/// Sphere-wall collision (physics.md §1.4). `n` points from the wall into the sphere, `wall_v` is
+/// Sphere-wall collision (docs/physics.md §1.4). `n` points from the wall into the sphere, `wall_v` is
 /// the wall's velocity. `e_of_vn` maps the normal approach speed (relative to the wall) to e.
 /// Returns `None` when the sphere is not approaching the wall.
 #[inline]
@@ -168,7 +168,7 @@ mod tests {
     }
     const E07: fn(f64) -> f64 = |_| 0.7;
 
-    /// physics.md §1.6, pair, mu = 0.5 (sticking branch).
+    /// docs/physics.md §1.6, pair, mu = 0.5 (sticking branch).
     #[test]
     fn worked_pair_sticking() {
         let mut a = Body {
@@ -201,7 +201,7 @@ mod tests {
         assert!(close(e_after - 0.625, o.d_energy, 1e-12));
     }
 
-    /// physics.md §1.6, pair, mu = 0.1 (sliding branch).
+    /// docs/physics.md §1.6, pair, mu = 0.1 (sliding branch).
     #[test]
     fn worked_pair_sliding() {
         let mut a = Body {
@@ -231,7 +231,7 @@ mod tests {
         assert!(close(o.d_energy, -0.1447125, 1e-12));
     }
 
-    /// physics.md §1.6, moving sidewall, mu_w = 0.5 and 0.1.
+    /// docs/physics.md §1.6, moving sidewall, mu_w = 0.5 and 0.1.
     #[test]
     fn worked_moving_sidewall() {
         for (mu, beta, v, w, de) in [
@@ -274,7 +274,7 @@ mod tests {
         }
     }
 
-    /// physics.md §1.4 sign check: sliding in +x on the floor gives omega_y > 0.
+    /// docs/physics.md §1.4 sign check: sliding in +x on the floor gives omega_y > 0.
     #[test]
     fn floor_spin_sign() {
         let mut a = Body {

@@ -1,5 +1,5 @@
 //! Contact models: the velocity-dependent restitution e(v_n), the materials of ball-ball and
-//! ball-container contacts, and the TC model of Luding and McNamara (physics.md §2).
+//! ball-container contacts, and the TC model of Luding and McNamara (docs/physics.md §2).
 //!
 //! Owns the choice of (e, beta) for one contact; the impulse algebra lives in
 //! `physics::collision`. All quantities are in the engine's reduced units.
@@ -12,7 +12,7 @@ use super::collision::Tangential;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RestitutionLaw {
-    /// Bizon et al.: `e(v) = max(e_min, 1 - (1 - e_min)(v / sqrt(g d))^(3/4))` (physics.md §2.1).
+    /// Bizon et al.: `e(v) = max(e_min, 1 - (1 - e_min)(v / sqrt(g d))^(3/4))` (docs/physics.md §2.1).
     Velocity,
     /// `e(v) = e_min` for every speed.
     Constant,
@@ -29,7 +29,7 @@ pub struct Restitution {
 }
 
 impl Restitution {
-    /// e for normal approach speed `vn >= 0` (physics.md §2.1).
+    /// e for normal approach speed `vn >= 0` (docs/physics.md §2.1).
     #[inline]
     pub fn e(&self, vn: f64) -> f64 {
         match self.law {
@@ -60,7 +60,7 @@ pub struct Material {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TcScope {
-    /// Every collision, with balls and with the container (default; physics.md §2.2).
+    /// Every collision, with balls and with the container (default; docs/physics.md §2.2).
     All,
     /// Ball-ball collisions only (DynamO's choice).
     Pairs,
@@ -143,7 +143,7 @@ impl TcModel {
     }
 }
 
-/// The (e, beta-rule) pair for one contact: TC-elastic or the material's own (physics.md §2.3).
+/// The (e, beta-rule) pair for one contact: TC-elastic or the material's own (docs/physics.md §2.3).
 #[inline]
 pub fn resolve(
     material: &Material,
@@ -171,7 +171,7 @@ pub fn resolve(
 mod tests {
     use super::*;
 
-    /// physics.md §2.1 table: e(0.01) = 0.99051, e(0.1) = 0.94665, e(0.5) = 0.82162, e(>=1) = 0.7.
+    /// docs/physics.md §2.1 table: e(0.01) = 0.99051, e(0.1) = 0.94665, e(0.5) = 0.82162, e(>=1) = 0.7.
     #[test]
     fn velocity_law_values() {
         let r = Restitution {

@@ -1,5 +1,5 @@
 //! Time-of-impact prediction: sphere pairs, planar walls and cell boundaries (quadratic gaps), and
-//! the oscillating plate and lid (`predict::plate`). physics.md §3.
+//! the oscillating plate and lid (`predict::plate`). docs/physics.md §3.
 //!
 //! Every function returns the time *from now* (`s >= 0`) of the first approaching contact, or
 //! `None`. Round-off overlaps follow the rule of Bannerman et al. [BKS14]: an overlapping pair or
@@ -11,7 +11,7 @@ use glam::DVec3;
 
 /// First contact of two spheres with relative position `dr`, relative velocity `dv` (both free
 /// particles feel the same gravity, so relative motion is linear) and contact distance `sigma`.
-/// physics.md §3.2: `s* = c / (-b + sqrt(b^2 - a c))`, cancellation free.
+/// docs/physics.md §3.2: `s* = c / (-b + sqrt(b^2 - a c))`, cancellation free.
 #[inline]
 pub fn pair_time(dr: DVec3, dv: DVec3, sigma: f64) -> Option<f64> {
     let b = dr.dot(dv);
@@ -32,7 +32,7 @@ pub fn pair_time(dr: DVec3, dv: DVec3, sigma: f64) -> Option<f64> {
 
 /// First time at which `h(s) = h0 + h1 s + h2 s^2 / 2` reaches zero while decreasing, for a gap
 /// `h` that should stay positive (planar walls with gravity along their normal, cell boundaries).
-/// physics.md §3.3, with the overlap rule for `h0 <= 0`.
+/// docs/physics.md §3.3, with the overlap rule for `h0 <= 0`.
 #[inline]
 pub fn quadratic_gap_time(h0: f64, h1: f64, h2: f64) -> Option<f64> {
     if h2 == 0.0 {
@@ -73,7 +73,7 @@ pub fn quadratic_gap_time(h0: f64, h1: f64, h2: f64) -> Option<f64> {
 }
 
 /// Time for a coordinate `p(s) = p0 + v s + a s^2 / 2` to leave the interval `[lo, hi]`, and the
-/// side it leaves through (+1 for `hi`, -1 for `lo`). Used for cell crossings (physics.md §3.6):
+/// side it leaves through (+1 for `hi`, -1 for `lo`). Used for cell crossings (docs/physics.md §3.6):
 /// both boundaries are gaps of the form of [`quadratic_gap_time`].
 ///
 /// A parabola turns at most once, so a coordinate moving up that reaches `hi` does so before it

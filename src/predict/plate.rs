@@ -1,5 +1,5 @@
 //! Guaranteed first-root prediction of contacts with a sinusoidally oscillating horizontal surface:
-//! the bottom plate (particle above it) and the lid (particle below it). physics.md §3.4-3.5.
+//! the bottom plate (particle above it) and the lid (particle below it). docs/physics.md §3.4-3.5.
 //!
 //! The gap is evaluated relative to the particle's last update, without cancellation:
 //! `h(s) = h0 + w0 s - sig g s^2/2 - sig A [sin p0 (cos ws - 1) + cos p0 (sin ws - ws)]`
@@ -33,7 +33,7 @@ pub struct Oscillator {
     pub tol: f64,
 }
 
-/// Gap below which an approaching tangency counts as grazing and is skipped (physics.md §4.7).
+/// Gap below which an approaching tangency counts as grazing and is skipped (docs/physics.md §4.7).
 pub const GRAZE_GAP: f64 = 1e-12;
 /// Relative normal speed below which a tangency counts as grazing.
 pub const GRAZE_SPEED: f64 = 1e-12;
@@ -391,7 +391,7 @@ impl Oscillator {
         (s * (1.0 - 1e-9) - 10.0 * self.tol).max(0.0)
     }
 
-    /// Scan `[lo, hi]` for the first approaching root of `gap` (physics.md §3.5 steps 2-4).
+    /// Scan `[lo, hi]` for the first approaching root of `gap` (docs/physics.md §3.5 steps 2-4).
     /// Each end of a piece gets (h, h') from one `sin_cos`, kept for the piece on either side.
     fn scan(&self, gap: &Gap, lo: f64, hi: f64) -> Option<f64> {
         if hi < lo {
@@ -431,7 +431,7 @@ impl Oscillator {
                 // A tangency (the piece ends at a minimum of h at round-off depth, and the
                 // approach speed at the root is zero to round-off) gives no impulse: skip it.
                 // The approach speed is judged at the root, not at the minimum, where h' = 0
-                // by construction (physics.md §3.5, "Grazing").
+                // by construction (docs/physics.md §3.5, "Grazing").
                 if hb >= -GRAZE_GAP && db.abs() < GRAZE_SPEED && gap.dh(root).abs() < GRAZE_SPEED {
                     continue;
                 }

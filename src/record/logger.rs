@@ -560,7 +560,7 @@ impl Logger {
         // Spins on every SPIN_EVERY-th frame (counted from the first): arrows need their own
         // copy of the centres, which would otherwise double what a frame costs.
         let spin_frames: Vec<usize> = (0..k)
-            .filter(|i| (self.frames_logged + *i as u64) % SPIN_EVERY == 0)
+            .filter(|i| (self.frames_logged + *i as u64).is_multiple_of(SPIN_EVERY))
             .collect();
         if !spin_frames.is_empty() {
             // Arrow length (d/2)·|ω|/ω_ref with ω_ref = v_ref/(d/2): a ball rolling at the
@@ -830,7 +830,7 @@ impl Logger {
         let rec = self.rec()?;
         let json = rr(serde_json::to_string_pretty(s))?;
         let mut text = format!(
-            "# Run summary\n\n{} collisions in {:.6} s simulated ({:.2} cycles){}{}.\n\n",
+            "# Run summary\n\n{} collisions in {:.6} s simulated ({} cycles){}{}.\n\n",
             s.collisions,
             s.sim_time_s,
             s.cycles,
