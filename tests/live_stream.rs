@@ -86,6 +86,22 @@ impl Server {
         Server { child: Some(child) }
     }
 
+    /// Wait until the server's saved file has stopped growing for a second (it writes what it
+    /// received behind a queue of its own; an interrupt may drop what is still queued).
+    fn settle(&self, save: &Path) {
+        let t = Instant::now();
+        let mut last = (0, Instant::now());
+        while t.elapsed() < Duration::from_secs(30) {
+            let len = std::fs::metadata(save).map_or(0, |m| m.len());
+            if len != last.0 {
+                last = (len, Instant::now());
+            } else if len > 0 && last.1.elapsed() > Duration::from_secs(1) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
     /// Interrupt the server (it then finishes its file) and wait for it.
     fn stop(&mut self) {
         if let Some(mut c) = self.child.take() {
@@ -185,6 +201,7 @@ fn a_run_streams_everything_to_a_server_on_loopback() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    server.settle(&saved);
     server.stop();
     let s = json(&summary);
     let live = &s["live_stream"];
