@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use super::table::{Manifest, SweepTable};
 use super::{io_err, SweepError, FORMAT_VERSION};
+use crate::output::write_atomic;
 
 /// Check that `dir` may be written: refuse a directory holding a sweep unless `force`, in
 /// which case its old run files are removed.
@@ -33,10 +34,9 @@ pub fn prepare_dir(dir: &Path, force: bool) -> Result<(), SweepError> {
     Ok(())
 }
 
+/// Write a file of the sweep atomically ([`write_atomic`]).
 pub(super) fn write_file(path: &Path, text: &str) -> Result<(), SweepError> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(|e| io_err("write", &tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io_err("write", path, e))
+    Ok(write_atomic(path, text)?)
 }
 
 pub(super) fn run_file(dir: &Path, index: usize) -> PathBuf {

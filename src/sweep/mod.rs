@@ -71,6 +71,8 @@ pub enum SweepError {
         path: String,
         message: String,
     },
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     #[error("merge: {0}")]
     Merge(String),
     #[error("analysis: {0}")]
