@@ -117,7 +117,7 @@ fn stretched_exponential_fits_recover_alpha_and_b() {
         let s = synthetic(20, 100_000, seed, stretched(alpha));
         check_fit(&s, alpha);
         // <c^4> = Gamma(5/alpha) Gamma(1/alpha) / Gamma(3/alpha)^2 for the unit-variance law.
-        let lg = sidewall::analysis::special::ln_gamma;
+        let lg = statrs::function::gamma::ln_gamma;
         let k = (lg(5.0 / alpha) + lg(1.0 / alpha) - 2.0 * lg(3.0 / alpha)).exp();
         within("kurtosis", s.kurtosis, k, s.kurtosis_err.unwrap(), 3.0);
     }

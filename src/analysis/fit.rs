@@ -13,10 +13,11 @@
 //! earn more weight). Formal errors: the inverse of J^T W J of the three-parameter model at the
 //! optimum (Poisson weights are absolute, not rescaled by chi^2/ndf).
 
+use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
+use statrs::function::gamma::ln_gamma;
 
 use super::distribution::Distribution;
-use super::special::{ln_gamma, spd_inverse};
 use super::AnalysisError;
 
 /// Which |c| bins a global fit uses.
@@ -264,18 +265,20 @@ pub fn fit_stretched(
     let chi2;
     (la, b, chi2) = linear(&pts, &w, alpha);
     // Formal covariance of (ln a, B, alpha): (J^T W J)^{-1}, model m = ln a - B x^alpha.
-    let mut m = [0.0; 9];
+    let mut m = Matrix3::<f64>::zeros();
     for (p, &wi) in pts.iter().zip(&w) {
         let t = p.x.powf(alpha);
         let j = [1.0, -t, -b * t * p.x.ln()];
         for r in 0..3 {
             for c in 0..3 {
-                m[r * 3 + c] += wi * j[r] * j[c];
+                m[(r, c)] += wi * j[r] * j[c];
             }
         }
     }
-    let cov = spd_inverse(&m, 3)
-        .ok_or_else(|| AnalysisError::Fit("singular fit (degenerate range?)".into()))?;
+    let cov = m
+        .cholesky()
+        .ok_or_else(|| AnalysisError::Fit("singular fit (degenerate range?)".into()))?
+        .inverse();
     let a = la.exp();
     let first = pts.first().map_or(f64::NAN, |p| p.x);
     let last = pts.last().map_or(f64::NAN, |p| p.x);
@@ -283,9 +286,9 @@ pub fn fit_stretched(
         a,
         b,
         alpha,
-        a_err: a * cov[0].sqrt(),
-        b_err: cov[4].sqrt(),
-        alpha_err: cov[8].sqrt(),
+        a_err: a * cov[(0, 0)].sqrt(),
+        b_err: cov[(1, 1)].sqrt(),
+        alpha_err: cov[(2, 2)].sqrt(),
         range: [first, last],
         chi2,
         ndf: pts.len() - 3,

@@ -11,14 +11,14 @@
 //! - [`fit`]: P(c) = a exp(-B |c|^alpha) fits, local alpha, unit-variance constants.
 //! - [`result`]: [`MeasurementResult`] (mergeable), [`Band`], [`MeasurementSummary`].
 //! - [`measure`]: [`Measurement`], the [`crate::run::Observer`] that fills a result in MD runs.
-//! - [`special`]: ln Gamma, incomplete gamma/beta, erfc, Hotelling's T^2.
+//! - [`hotelling`]: Hotelling's T^2 tests of block histograms (tails from `statrs`).
 
 pub mod distribution;
 pub mod fit;
 pub mod histogram;
+pub mod hotelling;
 pub mod measure;
 pub mod result;
-pub mod special;
 
 pub use distribution::{DistBin, Distribution};
 pub use fit::{

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::exact::{check, exact_bin_probabilities, map_axis, BinProbabilities};
 use super::simulate::{map_rng, simulate};
-use crate::analysis::special::{hotelling_one_sample, hotelling_two_sample, TestResult};
+use crate::analysis::hotelling::{hotelling_one_sample, hotelling_two_sample, TestResult};
 use crate::analysis::MapMethod;
 use crate::analysis::{AnalysisError, Histogram, Moments};
 

@@ -1,7 +1,6 @@
 //! The exact stationary distribution of the map model (see the derivation in [`super`]): its
 //! moments, density and bin probabilities, and the histogram axis the runs use.
 
-use crate::analysis::special::normal_interval;
 use crate::analysis::{AnalysisError, Axis};
 
 /// Check the map's parameters: gamma >= 0 and finite, 0 < p <= 1.
@@ -98,6 +97,31 @@ pub struct BinProbabilities {
     pub above: f64,
 }
 
+/// Standard normal upper tail P(G > x) = erfc(x / sqrt 2) / 2. erf and erfc come from `libm`
+/// (musl's, within an ulp): statrs 0.19.1's are off by up to 1e-10 relative for x >= 0.5
+/// (truncated interval constants, fixed by statrs-dev/statrs#412 but not in 0.19.1), which
+/// the tests below would catch.
+fn normal_sf(x: f64) -> f64 {
+    0.5 * libm::erfc(x * std::f64::consts::FRAC_1_SQRT_2)
+}
+
+/// P(lo <= G < hi) for a standard normal G without cancellation: on one side of zero as a
+/// difference of the two tails (both small there, so far tails keep their relative precision,
+/// which 1 - Phi would lose), across zero as a sum of the two halves (erf, accurate for a narrow
+/// central bin, where 1 - two tails would cancel).
+fn normal_interval(lo: f64, hi: f64) -> f64 {
+    if hi <= lo {
+        0.0
+    } else if lo >= 0.0 {
+        normal_sf(lo) - normal_sf(hi)
+    } else if hi <= 0.0 {
+        normal_sf(-hi) - normal_sf(-lo)
+    } else {
+        let half = |x: f64| 0.5 * libm::erf(x * std::f64::consts::FRAC_1_SQRT_2);
+        half(hi) + half(-lo)
+    }
+}
+
 /// Exact bin probabilities: sum_k p (1-p)^k [Phi(hi e^{gamma k}) - Phi(lo e^{gamma k})], truncated
 /// once (1 - p)^k < 1e-17, or earlier once every scaled edge is beyond +-40 (or zero), when the
 /// brackets no longer change and the remaining weight (1 - p)^k is added in one go.
@@ -158,6 +182,30 @@ pub fn map_axis(gamma: f64, p: f64) -> Axis {
 mod tests {
     use super::*;
     use crate::analysis::Axis;
+
+    #[test]
+    fn normal_intervals_keep_their_precision() {
+        // P(-1 <= G < 1) = erf(1 / sqrt 2).
+        assert!((normal_interval(-1.0, 1.0) - 0.682_689_492_137_085_9).abs() < 1e-14);
+        assert!((normal_interval(-1.0, f64::INFINITY) - 0.841_344_746_068_542_9).abs() < 1e-14);
+        assert_eq!(normal_interval(1.0, 1.0), 0.0);
+        // Narrow central bins, which 1 - P(G < lo) - P(G >= hi) would lose to cancellation:
+        // erf(0.01 / sqrt 2) and erf(0.001 / sqrt 2) (mpmath, 30 digits).
+        for (h, want) in [
+            (0.01, 0.007_978_712_629_263_208),
+            (0.001, 0.000_797_884_427_822_125_2),
+        ] {
+            let got = normal_interval(-h, h);
+            assert!((got / want - 1.0).abs() < 1e-15, "h {h}: {got} vs {want}");
+        }
+        // P(8 <= G < 9), which 1 - Phi(x) differences would lose entirely.
+        let tail = normal_interval(8.0, 9.0);
+        assert!(
+            (tail / 6.219_831_985_865_866e-16 - 1.0).abs() < 1e-9,
+            "{tail}"
+        );
+        assert_eq!(normal_interval(-9.0, -8.0), tail);
+    }
 
     #[test]
     fn exact_probabilities_sum_to_one_and_match_moments() {

@@ -22,7 +22,7 @@
 //! Correlations: consecutive values are strongly correlated (a run of ~1/p iterations stays in one
 //! or a few neighbouring bins), so Poisson errors and a Pearson chi-square are far too optimistic.
 //! Errors and tests use independent blocks (independent random streams): Hotelling's T^2 over the
-//! block histograms (see [`crate::analysis::special`]).
+//! block histograms (see [`crate::analysis::hotelling`]).
 
 pub mod compare;
 pub mod exact;
