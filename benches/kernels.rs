@@ -14,7 +14,7 @@ use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use sidewall::engine::queue::{EventKind, EventQueue};
-use sidewall::physics::collision::{collide_pair, collide_wall, Body, Tangential};
+use sidewall::physics::collision::{collide_pair, collide_wall, Body, Sphere, Tangential};
 use sidewall::predict::plate::{Oscillator, Side};
 use sidewall::predict::{interval_exit, pair_time};
 
@@ -123,7 +123,15 @@ fn collision_operator(c: &mut Criterion) {
         b.iter(|| {
             let mut de = 0.0;
             for &(mut a, mut bb, n) in &pairs {
-                if let Some(o) = collide_pair(&mut a, &mut bb, n, 0.5, |_| 0.7, walton) {
+                if let Some(o) = collide_pair(
+                    &mut a,
+                    &mut bb,
+                    Sphere::UNIT,
+                    Sphere::UNIT,
+                    n,
+                    |_| 0.7,
+                    walton,
+                ) {
                     de += o.d_energy;
                 }
             }
@@ -136,7 +144,7 @@ fn collision_operator(c: &mut Criterion) {
             for &(mut a, _, _) in &pairs {
                 let n = if a.v.y < 0.0 { DVec3::Y } else { -DVec3::Y };
                 let wall = DVec3::new(0.0, 0.0, 0.3);
-                if let Some(o) = collide_wall(&mut a, n, wall, 0.5, |_| 0.7, walton) {
+                if let Some(o) = collide_wall(&mut a, Sphere::UNIT, n, wall, |_| 0.7, walton) {
                     de += o.d_energy;
                 }
             }

@@ -257,11 +257,7 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
         stop,
     } = plan;
     let (mut sim, schedule, restore) = match start {
-        Start::Fresh => (
-            Simulation::new(setup.world.clone(), &setup.initial)?,
-            None,
-            None,
-        ),
+        Start::Fresh => (setup.simulation()?, None, None),
         Start::Resume {
             sim,
             schedule,

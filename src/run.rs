@@ -293,7 +293,7 @@ pub fn run(
     opts: &RunOptions,
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary, SimError> {
-    let mut sim = Simulation::new(setup.world.clone(), &setup.initial)?;
+    let mut sim = setup.simulation()?;
     Ok(run_sim(setup, &mut sim, None, opts, observers, None))
 }
 

@@ -11,7 +11,7 @@ use sidewall::analysis::{
     unit_variance_constants, Block, MeasureOptions, Measurement, MeasurementResult,
     MeasurementSummary,
 };
-use sidewall::engine::{CollisionRecord, SimTime, Simulation};
+use sidewall::engine::{CollisionRecord, SimTime};
 use sidewall::map::compare::{test_against_exact, test_two_sample};
 use sidewall::map::exact::{exact_kurtosis, exact_sigma, map_axis};
 use sidewall::map::simulate::{map_rng, simulate_fast, simulate_plain};
@@ -367,7 +367,7 @@ fn results_merge_like_a_single_accumulation() {
 
 /// Drive a simulation by hand, feeding the observers collisions and the sampling phases.
 fn drive(setup: &sidewall::scene::Setup, cycles: u64, observers: &mut [&mut dyn FnMut(Event<'_>)]) {
-    let mut sim = Simulation::new(setup.world.clone(), &setup.initial).unwrap();
+    let mut sim = setup.simulation().unwrap();
     let phases = setup.params.phases;
     let period = setup.world.period;
     let mut states = Vec::new();

@@ -23,7 +23,7 @@ mod common;
 use glam::DVec3;
 use sidewall::engine::contact::{pair_contact, wall_contact};
 use sidewall::engine::{WallId, World};
-use sidewall::physics::collision::Body;
+use sidewall::physics::collision::{Body, Sphere};
 
 /// A vector of the 1998 code in sidewall's axes.
 fn vec_c(v: [f64; 3]) -> DVec3 {
@@ -75,7 +75,7 @@ fn check_wall(c: &WallCase) {
         v: vec_c(c.v),
         w: spin_c(c.w),
     };
-    let out = wall_contact(&world, c.wall, body, phase, c.t, c.t_last);
+    let out = wall_contact(&world, c.wall, body, Sphere::UNIT, phase, c.t, c.t_last);
     assert!(out.outcome.is_some(), "{}: not approaching", c.name);
     assert_eq!(out.tc, c.tc, "{}: TC", c.name);
     assert_close(
@@ -204,7 +204,8 @@ fn check_pair(name: &str, c: &PairCase) {
         v: vec_c(c.vb),
         w: spin_c(c.wb),
     };
-    let (a, b, out, tc) = pair_contact(&world, a, b, n, 1.0, c.t_last);
+    let (a, b, out, tc) =
+        pair_contact(&world, a, b, (Sphere::UNIT, Sphere::UNIT), n, 1.0, c.t_last);
     assert!(out.is_some(), "{name}: not approaching");
     assert_eq!(tc, c.tc, "{name}: TC");
     assert_close(&format!("{name} v_a"), a.v, vec_c(c.after[0]));
@@ -303,6 +304,7 @@ fn the_stated_model_differs_from_the_code() {
         &world,
         WallId::SideFront,
         body,
+        Sphere::UNIT,
         0.2 * world.container.omega,
         0.2,
         LONG_AGO,

@@ -24,7 +24,7 @@ fn resume_matches(scene: &str, sets: &[&str], cycles: u64) {
     let f = s.params.frequency;
     let full_opts = options(2.0 * cycles as f64 / f, 200.0);
     // Uninterrupted.
-    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut sim = s.simulation().unwrap();
     let mut all = Collisions::default();
     let full = run_sim(&s, &mut sim, None, &full_opts, &mut [&mut all], None);
     assert!(full.error.is_none(), "{:?}", full.error);
@@ -34,7 +34,7 @@ fn resume_matches(scene: &str, sets: &[&str], cycles: u64) {
     let path =
         std::env::temp_dir().join(format!("sidewall-ckpt-{}-{scene}.toml", std::process::id()));
     let mut first = Collisions::default();
-    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut sim = s.simulation().unwrap();
     let mut half_opts = options(full_opts.duration_s, 200.0);
     half_opts.checkpoint_every = cycles;
     let stop = half_opts.stop.clone();
@@ -104,12 +104,22 @@ fn single_and_plate_resume_bitwise() {
     resume_matches("plate", &[], 20);
 }
 
+/// The layer: polydisperse spheres (the radii are in the checkpoint), the plate-only drive.
+#[test]
+fn a_small_layer_resumes_bitwise() {
+    resume_matches(
+        "layer",
+        &["n=600", "box_width=10", "polydispersity=0.05"],
+        1,
+    );
+}
+
 /// A checkpoint of another format is refused with a message naming both formats, not with
 /// whichever field the reader happens to miss first.
 #[test]
 fn other_formats_are_named() {
     let s = setup("single", &[]);
-    let sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let sim = s.simulation().unwrap();
     let sched = Schedule::starting_at(sim.time(), s.world.period, f64::INFINITY, 1);
     let text = toml::to_string(&Checkpoint::capture(
         &s,
@@ -141,7 +151,7 @@ fn other_formats_are_named() {
 #[test]
 fn engine_state_with_a_grid_for_other_particles_is_refused() {
     let s = setup("monolayer", &[]);
-    let sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let sim = s.simulation().unwrap();
     let mut v = serde_json::to_value(sim.save_state()).unwrap();
     let particles = v["state"]["particles"].as_array_mut().unwrap();
     particles.pop();
@@ -170,7 +180,7 @@ fn open_displacement_samples_survive_a_checkpoint() {
         o
     };
     let mut full_m = Measurement::new(&s, &mopts).unwrap();
-    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut sim = s.simulation().unwrap();
     let full_opts = with_samples(options(duration, 0.0));
     let full = run_sim(&s, &mut sim, None, &full_opts, &mut [&mut full_m], None);
     assert!(full.error.is_none(), "{:?}", full.error);
@@ -193,7 +203,7 @@ fn open_displacement_samples_survive_a_checkpoint() {
         Ok(())
     };
     let mut first_m = Measurement::new(&s, &mopts).unwrap();
-    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut sim = s.simulation().unwrap();
     let half = run_sim(
         &s,
         &mut sim,

@@ -320,7 +320,7 @@ fn soak_hundred_million_collisions_with_resume() {
     };
     let mut opts_ck = opts.clone();
     opts_ck.checkpoint_every = half;
-    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut sim = s.simulation().unwrap();
     let full = run_sim(&s, &mut sim, None, &opts_ck, &mut [], Some(&mut keep));
     assert!(full.error.is_none(), "{:?}", full.error);
     eprintln!(

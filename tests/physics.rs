@@ -18,7 +18,7 @@ fn drop_impacts(sets: &[&str], count: usize) -> Vec<(f64, f64, bool)> {
     ];
     all.extend_from_slice(sets);
     let s = setup("plate", &all);
-    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut sim = s.simulation().unwrap();
     let period = s.world.period;
     let mut out = Vec::new();
     let mut cycle = 0;
@@ -200,7 +200,7 @@ fn run_until_collisions(sim: &mut Simulation, collisions: u64) {
 
 fn conservation_check(sets: &[&str], collisions: u64, tol: f64) {
     let s = setup("monolayer", sets);
-    let mut sim = Simulation::new(s.world.clone(), &s.initial).unwrap();
+    let mut sim = s.simulation().unwrap();
     let e0 = sim.energy().0;
     run_until_collisions(&mut sim, collisions);
     let e1 = sim.energy().0;

@@ -40,7 +40,7 @@ impl Simulation {
         let p = self.s.particles[i];
         let c = self.world.container;
         let g = self.world.gravity;
-        let rad = self.world.radius;
+        let rad = f64::from(p.radius);
         let mut best: Option<(f64, WallId, bool)> = None;
         let mut deferred = None;
         let mut consider = |s: Option<f64>, w: WallId, exact: bool| {
@@ -95,7 +95,7 @@ impl Simulation {
                         consider(s, WallId::Bottom, true);
                     }
                 }
-                if c.walls.lid {
+                if c.walls.lid && c.moves(WallId::Lid) {
                     let touching = p.touching == Some(WallId::Lid);
                     let level = c.height - rad;
                     let s = osc.first_contact(Side::Lid, level, p.r.z, p.v.z, phase, touching);
@@ -108,11 +108,13 @@ impl Simulation {
                     WallId::Bottom,
                     true,
                 );
-                if c.walls.lid {
-                    let s = quadratic_gap_time(c.height - rad - p.r.z, -p.v.z, -g.z);
-                    consider(s, WallId::Lid, true);
-                }
             }
+        }
+        if c.walls.lid && !(self.osc.is_some() && c.moves(WallId::Lid)) {
+            // A lid at rest: the static box, or the plate-driven layer.
+            let level = c.lid_level(0.0);
+            let s = quadratic_gap_time(level - rad - p.r.z, -p.v.z, -g.z);
+            consider(s, WallId::Lid, true);
         }
         (best.map(|(s, w, exact)| (p.t + s, w, exact)), deferred)
     }
@@ -170,14 +172,14 @@ impl Simulation {
             let mut found = cached.flatten();
             let now = self.s.now;
             let (ri, vi) = self.flight(&p, now);
-            let sigma = 2.0 * self.world.radius;
+            let rad_i = f64::from(p.radius);
             let test = |j: u32| {
                 if j as usize == i {
                     return;
                 }
                 let q = &particles[j as usize];
                 let (rj, vj) = self.flight(q, now);
-                if let Some(s) = pair_time(ri - rj, vi - vj, sigma) {
+                if let Some(s) = pair_time(ri - rj, vi - vj, rad_i + f64::from(q.radius)) {
                     let t = now + s;
                     if found.is_none_or(|(b, _, _)| t < b) {
                         found = Some((t, j, q.count));

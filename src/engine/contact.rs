@@ -9,7 +9,7 @@
 use glam::DVec3;
 
 use super::world::{WallId, World};
-use crate::physics::collision::{self, Body, Outcome};
+use crate::physics::collision::{self, Body, Outcome, Sphere};
 use crate::physics::model::{resolve, Contact};
 
 /// What a wall contact did.
@@ -36,29 +36,31 @@ fn contact_of(w: WallId) -> Contact {
     }
 }
 
-/// Ball `body` hits wall `w` at clock time `t`, drive phase `phase`; it last collided at
-/// `t_last`.
+/// Ball `body` (of size and mass `sphere`) hits wall `w` at clock time `t`, drive phase
+/// `phase`; it last collided at `t_last`.
 #[inline]
 pub fn wall_contact(
     world: &World,
     w: WallId,
     body: Body,
+    sphere: Sphere,
     phase: f64,
     t: f64,
     t_last: f64,
 ) -> WallContact {
     let c = world.container;
     let n = w.normal();
-    // The bottom and the lid move with the box along their normal; the others across it.
+    // A moving bottom or lid moves along its normal; moving side and end walls across it.
     let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
-    let wall_v = if side_or_end && !world.moving_wall_slip {
+    let moves = c.moves(w);
+    let wall_v = if !moves || (side_or_end && !world.moving_wall_slip) {
         DVec3::ZERO
     } else {
         DVec3::new(0.0, 0.0, c.v_box(phase))
     };
     // The wall pushes the ball back if the gap's acceleration n.(g - a_wall) is negative.
-    // The box accelerates along z only, so only the bottom and the lid need a_wall.
-    let wall_a_n = if side_or_end {
+    // The box accelerates along z only, so only a moving bottom or lid needs a_wall.
+    let wall_a_n = if side_or_end || !moves {
         0.0
     } else {
         n.z * c.a_box(phase)
@@ -111,10 +113,10 @@ pub fn wall_contact(
             beta: -1.0,
             vn: 0.0,
             slip: 0.0,
-            d_energy: 0.5 * (v_floor * v_floor - un * un),
+            d_energy: 0.5 * sphere.mass * (v_floor * v_floor - un * un),
         })
     } else {
-        collision::collide_wall(&mut a, n, wall_v, world.radius, e_of, tangential)
+        collision::collide_wall(&mut a, sphere, n, wall_v, e_of, tangential)
     };
     a.w *= spin_sign;
     WallContact {
@@ -126,14 +128,15 @@ pub fn wall_contact(
     }
 }
 
-/// Balls `a` and `b` collide at clock time `t` along the unit normal `n` from b to a; the later
-/// of their last collisions was at `t_last`. Returns the bodies after it, the outcome (`None`
-/// if not approaching) and whether TC made it elastic.
+/// Balls `a` and `b` (of sizes and masses `spheres`) collide at clock time `t` along the unit
+/// normal `n` from b to a; the later of their last collisions was at `t_last`. Returns the
+/// bodies after it, the outcome (`None` if not approaching) and whether TC made it elastic.
 #[inline]
 pub fn pair_contact(
     world: &World,
     mut a: Body,
     mut b: Body,
+    (sa, sb): (Sphere, Sphere),
     n: DVec3,
     t: f64,
     t_last: f64,
@@ -145,8 +148,9 @@ pub fn pair_contact(
     let out = collision::collide_pair(
         &mut a,
         &mut b,
+        sa,
+        sb,
         n,
-        world.radius,
         |vn| e_fixed.unwrap_or_else(|| law.e(vn)),
         tangential,
     );

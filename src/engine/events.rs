@@ -16,16 +16,17 @@ impl Simulation {
         let t = self.s.now;
         self.stream(i, t);
         self.stream(j, t);
-        let rad = self.world.radius;
         let (pi, pj) = (self.s.particles[i], self.s.particles[j]);
+        let (si, sj) = (self.sphere(&pi), self.sphere(&pj));
         let dr = pi.r - pj.r;
         let dist = dr.length();
-        self.s.stats.min_gap = self.s.stats.min_gap.min(dist - 2.0 * rad);
+        self.s.stats.min_gap = self.s.stats.min_gap.min(dist - (si.radius + sj.radius));
         let n = dr / dist;
         let (a, b, out, tc) = contact::pair_contact(
             &self.world,
             Body { v: pi.v, w: pi.w },
             Body { v: pj.v, w: pj.w },
+            (si, sj),
             n,
             t,
             pi.t_coll.max(pj.t_coll),
@@ -56,7 +57,7 @@ impl Simulation {
                     i: i as u32,
                     j: Some(j as u32),
                     wall: None,
-                    point: pj.r + n * rad,
+                    point: pj.r + n * sj.radius,
                     vn: o.vn,
                     e: o.e,
                     beta: o.beta,
@@ -87,25 +88,28 @@ impl Simulation {
     ) -> Result<(), SimError> {
         let t = self.s.now;
         self.stream(i, t);
+        let p = self.s.particles[i];
+        let sphere = self.sphere(&p);
         let world = &self.world;
         let c = world.container;
-        let rad = world.radius;
         let n = w.normal();
         let phase = self.phase(t);
-        // The bottom and the lid move with the box along their normal; the others across it.
+        // The bottom and the lid move along their normal when they move; the others across it.
         let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
         let z_box = if side_or_end { 0.0 } else { c.z_box(phase) };
-        let gap = self.wall_gap(w, self.s.particles[i].r, z_box);
+        let gap = self.wall_gap(w, p.r, sphere.radius, z_box);
         self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
         if !side_or_end {
             self.s.stats.max_plate_residual = self.s.stats.max_plate_residual.max(gap.abs());
         }
-        let p = self.s.particles[i];
         let mut r = p.r;
         if world.position_correction {
             r -= gap * n;
             self.s.stats.max_correction = self.s.stats.max_correction.max(gap.abs());
-            self.s.ledger.corrections.add(gap * world.gravity.dot(n));
+            self.s
+                .ledger
+                .corrections
+                .add(sphere.mass * (gap * world.gravity.dot(n)));
         }
         let WallContact {
             body: a,
@@ -113,7 +117,15 @@ impl Simulation {
             tc,
             floored,
             wall_v,
-        } = contact::wall_contact(world, w, Body { v: p.v, w: p.w }, phase, t, p.t_coll);
+        } = contact::wall_contact(
+            world,
+            w,
+            Body { v: p.v, w: p.w },
+            sphere,
+            phase,
+            t,
+            p.t_coll,
+        );
         let q = &mut self.s.particles[i];
         q.r = r;
         match out {
@@ -125,7 +137,10 @@ impl Simulation {
                     });
                 }
                 self.s.ledger.collisional.add(o.d_energy);
-                self.s.ledger.wall_work.add(wall_v.dot(a.v - p.v));
+                self.s
+                    .ledger
+                    .wall_work
+                    .add(sphere.mass * wall_v.dot(a.v - p.v));
                 let kind = w.kind();
                 self.s.stats.collisions[kind.index()] += 1;
                 if tc {
@@ -149,7 +164,7 @@ impl Simulation {
                     i: i as u32,
                     j: None,
                     wall: Some(w),
-                    point: r - rad * n,
+                    point: r - sphere.radius * n,
                     vn: o.vn,
                     e: o.e,
                     beta: o.beta,

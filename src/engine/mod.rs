@@ -29,7 +29,7 @@ pub mod world;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::physics::collision;
+use crate::physics::collision::{self, Sphere};
 use crate::predict::plate::Oscillator;
 use grid::Grid;
 pub use ledger::{Ledger, Stats};
@@ -37,7 +37,7 @@ use particle::Particle;
 pub use particle::ParticleState;
 use queue::{EventKind, EventQueue};
 pub use sink::{CollisionRecord, SimTime, Sink};
-pub use world::{CollisionKind, Container, QueueKind, WallId, Walls, World};
+pub use world::{CollisionKind, Container, Drive, QueueKind, WallId, Walls, World};
 
 /// Why a run stopped early.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -128,19 +128,53 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// A simulation of `world` with particles in the given initial states (at time 0).
+    /// A simulation of `world` with equal spheres of radius `world.max_radius` in the given
+    /// initial states (at time 0).
     pub fn new(world: World, initial: &[ParticleState]) -> Result<Simulation, SimError> {
+        let radii = vec![world.max_radius; initial.len()];
+        Simulation::with_radii(world, initial, &radii)
+    }
+
+    /// A simulation of `world` with spheres of the given radii (each positive, at most
+    /// `world.max_radius`, and an f32 value: the engine stores radii as f32) in the given
+    /// initial states (at time 0).
+    pub fn with_radii(
+        world: World,
+        initial: &[ParticleState],
+        radii: &[f64],
+    ) -> Result<Simulation, SimError> {
+        if radii.len() != initial.len() {
+            return Err(SimError::InitialState(format!(
+                "{} radii for {} particles",
+                radii.len(),
+                initial.len()
+            )));
+        }
+        if let Some((i, r)) = radii.iter().enumerate().find(|(_, &r)| {
+            !(r.is_finite() && r > 0.0 && r <= world.max_radius && f64::from(r as f32) == r)
+        }) {
+            return Err(SimError::InitialState(format!(
+                "particle {i} has radius {r}: radii must be in (0, {}] and f32 values",
+                world.max_radius
+            )));
+        }
         let c = world.container;
         let osc = oscillator(&world);
         let mut particles = memory::with_capacity(initial.len());
-        particles.extend(initial.iter().map(|s| Particle::at_rest_in_time(s, NEVER)));
+        particles.extend(
+            initial
+                .iter()
+                .zip(radii)
+                .map(|(s, &r)| Particle::at_rest_in_time(s, r as f32, NEVER)),
+        );
         let grid = if world.pairs && initial.len() > 1 {
-            let lo = DVec3::new(0.0, 0.0, -c.amp);
-            let hi = DVec3::new(c.width, c.gap, c.height + c.amp);
+            let (z_lo, z_hi) = c.z_range();
+            let lo = DVec3::new(0.0, 0.0, z_lo);
+            let hi = DVec3::new(c.width, c.gap, z_hi);
             Some(Grid::new(
                 lo,
                 hi,
-                world.cell_factor * 2.0 * world.radius,
+                world.cell_factor * 2.0 * world.max_radius,
                 initial.len(),
             ))
         } else {
@@ -227,7 +261,7 @@ impl Simulation {
                     "particle {i} has a non-finite position, velocity or spin"
                 )));
             }
-            if let Some((w, gap)) = self.worst_wall_gap(p.r, z_box) {
+            if let Some((w, gap)) = self.worst_wall_gap(p.r, p.radius.into(), z_box) {
                 if gap < -1e-12 {
                     return Err(SimError::InitialState(format!(
                         "particle {i} at {} overlaps the {:?} wall by {:.3e} d",
@@ -239,19 +273,20 @@ impl Simulation {
         Ok(())
     }
 
-    /// Pair overlaps in the initial state, through the grid (cells are at least one diameter
-    /// wide, so overlapping balls are neighbours): O(N) at any size.
+    /// Pair overlaps in the initial state, through the grid (cells are at least the largest
+    /// diameter wide, so overlapping balls are neighbours): O(N) at any size.
     fn check_pair_overlaps(&self) -> Result<(), SimError> {
         let Some(grid) = &self.s.grid else {
             return Ok(());
         };
-        let d2 = (2.0 * self.world.radius).powi(2) * (1.0 - 1e-12);
-        for (i, p) in self.s.particles.iter().enumerate() {
+        let particles = &self.s.particles;
+        for (i, p) in particles.iter().enumerate() {
             let mut overlap = None;
             grid.for_neighbours(p.cell, |j| {
                 let j = j as usize;
-                if j > i && overlap.is_none() && (p.r - self.s.particles[j].r).length_squared() < d2
-                {
+                let q = &particles[j];
+                let d2 = (f64::from(p.radius) + f64::from(q.radius)).powi(2) * (1.0 - 1e-12);
+                if j > i && overlap.is_none() && (p.r - q.r).length_squared() < d2 {
                     overlap = Some(j);
                 }
             });
@@ -302,6 +337,26 @@ impl Simulation {
         self.state_of(&self.s.particles[i])
     }
 
+    /// Radius of particle `i`.
+    pub fn radius(&self, i: usize) -> f64 {
+        self.s.particles[i].radius.into()
+    }
+
+    /// The radii of all particles, in order.
+    pub fn radii(&self) -> Vec<f64> {
+        self.s.particles.iter().map(|p| p.radius.into()).collect()
+    }
+
+    /// Size and mass of a particle.
+    #[inline]
+    fn sphere(&self, p: &Particle) -> Sphere {
+        let radius = f64::from(p.radius);
+        Sphere {
+            radius,
+            mass: self.world.mass_law.mass(radius),
+        }
+    }
+
     /// States of all particles at the current time (a walk over the particles, without the
     /// index checks of one `state` per particle: the band measurement takes 20 per cycle).
     pub fn snapshot(&self, out: &mut Vec<ParticleState>) {
@@ -337,13 +392,13 @@ impl Simulation {
     /// Total energy (translation + rotation + potential) at the current time, and its scale
     /// (sum of absolute values) for relative errors.
     pub fn energy(&self) -> (f64, f64) {
-        let rad = self.world.radius;
         let g = self.world.gravity;
         let (mut e, mut scale) = (0.0, 0.0);
-        for i in 0..self.s.particles.len() {
-            let s = self.state(i);
-            let k = collision::kinetic_energy(s.v, s.w, rad);
-            let pe = -g.dot(s.r);
+        for p in &self.s.particles {
+            let s = self.state_of(p);
+            let sphere = self.sphere(p);
+            let k = collision::kinetic_energy(s.v, s.w, sphere);
+            let pe = -sphere.mass * g.dot(s.r);
             e += k + pe;
             scale += k + pe.abs();
         }
@@ -352,18 +407,17 @@ impl Simulation {
 
     // ----- geometry -----
 
-    /// Signed gap between a sphere at `r` and wall `w` when the box is `z_box` above its mean
-    /// position (see [`Self::z_box`]).
-    fn wall_gap(&self, w: WallId, r: DVec3, z_box: f64) -> f64 {
+    /// Signed gap between a sphere of radius `rad` at `r` and wall `w` when the bottom is
+    /// `z_box` above its mean position (see [`Self::z_box`]).
+    fn wall_gap(&self, w: WallId, r: DVec3, rad: f64, z_box: f64) -> f64 {
         let c = &self.world.container;
-        let rad = self.world.radius;
         match w {
             WallId::EndLeft => r.x - rad,
             WallId::EndRight => c.width - rad - r.x,
             WallId::SideFront => r.y - rad,
             WallId::SideBack => c.gap - rad - r.y,
             WallId::Bottom => r.z - rad - z_box,
-            WallId::Lid => c.height + z_box - rad - r.z,
+            WallId::Lid => c.lid_level(z_box) - rad - r.z,
         }
     }
 
@@ -372,12 +426,13 @@ impl Simulation {
         self.world.container.z_box(self.phase(t))
     }
 
-    /// The most negative gap to any existing wall, the box at `z_box`.
-    fn worst_wall_gap(&self, r: DVec3, z_box: f64) -> Option<(WallId, f64)> {
+    /// The most negative gap of a sphere of radius `rad` at `r` to any existing wall, the
+    /// bottom at `z_box`.
+    fn worst_wall_gap(&self, r: DVec3, rad: f64, z_box: f64) -> Option<(WallId, f64)> {
         WallId::ALL
             .into_iter()
             .filter(|w| self.world.container.walls.has(*w))
-            .map(|w| (w, self.wall_gap(w, r, z_box)))
+            .map(|w| (w, self.wall_gap(w, r, rad, z_box)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
     }
 
@@ -492,12 +547,12 @@ impl Simulation {
     pub fn audit(&mut self) -> Result<(), SimError> {
         let (e, scale) = self.energy();
         self.s.ledger.audit(e, scale);
-        let rad = self.world.radius;
         let mut first_escape = None;
         let z_box = self.z_box(self.s.now);
         for i in 0..self.s.particles.len() {
             let s = self.state(i);
-            if let Some((_, gap)) = self.worst_wall_gap(s.r, z_box) {
+            let rad = self.radius(i);
+            if let Some((_, gap)) = self.worst_wall_gap(s.r, rad, z_box) {
                 self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
                 if gap < -ESCAPE_TOL {
                     self.s.stats.escapes += 1;
@@ -509,7 +564,8 @@ impl Simulation {
                 grid.for_neighbours(self.s.particles[i].cell, |j| {
                     if (j as usize) > i {
                         let rj = self.state(j as usize).r;
-                        worst = worst.min((s.r - rj).length() - 2.0 * rad);
+                        let contact = rad + self.radius(j as usize);
+                        worst = worst.min((s.r - rj).length() - contact);
                     }
                 });
                 self.s.stats.min_gap = self.s.stats.min_gap.min(worst);

@@ -10,7 +10,7 @@ use super::WallId;
 /// A particle's stored state; position and velocity are those at its own time `t`.
 ///
 /// Laid out for the pair search: what it reads of every neighbour (position, velocity, own
-/// time, collision count) fills the first 64 bytes, one cache line.
+/// time, collision count, radius) fills the first 64 bytes, one cache line.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[repr(C, align(64))]
 pub struct Particle {
@@ -20,6 +20,11 @@ pub struct Particle {
     pub t: f64,
     /// Collision count, for event invalidation.
     pub count: u32,
+    /// Radius. An f32 so that it fits the first cache line; scenes draw radii that are f32
+    /// values (`scene::radius_on_f32_grid`), so it holds the radius exactly. Absent in
+    /// checkpoints written before spheres had sizes: all were 0.5 then.
+    #[serde(default = "half")]
+    pub radius: f32,
     /// Angular velocity.
     pub w: DVec3,
     /// Time of its last collision of any kind (TC model).
@@ -89,6 +94,10 @@ impl PairCache {
     }
 }
 
+fn half() -> f32 {
+    0.5
+}
+
 impl Default for PairCache {
     fn default() -> PairCache {
         PairCache {
@@ -110,9 +119,9 @@ pub struct ParticleState {
 }
 
 impl Particle {
-    /// A particle at time 0 in `state`, with empty caches and no collision yet (its last
-    /// collision at `t_coll`, "long ago").
-    pub(super) fn at_rest_in_time(state: &ParticleState, t_coll: f64) -> Particle {
+    /// A particle of radius `radius` at time 0 in `state`, with empty caches and no collision
+    /// yet (its last collision at `t_coll`, "long ago").
+    pub(super) fn at_rest_in_time(state: &ParticleState, radius: f32, t_coll: f64) -> Particle {
         Particle {
             r: state.r,
             v: state.v,
@@ -120,6 +129,7 @@ impl Particle {
             t: 0.0,
             t_coll,
             count: 0,
+            radius,
             cell: [0; 3],
             touching: None,
             own: None,
@@ -177,12 +187,14 @@ mod tests {
         // The record stays three cache lines, the neighbour's fields in the first.
         assert_eq!(std::mem::size_of::<Particle>(), 192);
         assert_eq!(std::mem::offset_of!(Particle, count), 56);
+        assert_eq!(std::mem::offset_of!(Particle, radius), 60);
     }
 
     #[test]
     fn flight_is_the_parabola_and_times_shift_without_moving_the_ball() {
         let g = DVec3::new(0.0, 0.0, -1.0);
-        let mut p = Particle::at_rest_in_time(&state([1.0, 2.0, 3.0], [0.5, 0.0, 2.0]), -1e300);
+        let mut p =
+            Particle::at_rest_in_time(&state([1.0, 2.0, 3.0], [0.5, 0.0, 2.0]), 0.5, -1e300);
         let (r, v) = p.flight(2.0, g);
         assert_eq!(r, DVec3::new(2.0, 2.0, 5.0));
         assert_eq!(v, DVec3::new(0.5, 0.0, 0.0));

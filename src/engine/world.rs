@@ -5,10 +5,13 @@
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use crate::physics::model::{Material, TcModel};
+use crate::physics::model::{MassLaw, Material, TcModel};
 
-/// One wall of the container. The box spans `0 <= x <= width`, `0 <= y <= gap`, and
-/// `z_box(t) <= z <= z_box(t) + height` with `z_box(t) = A sin(omega t)`.
+/// One wall of the container. The box spans `0 <= x <= width`, `0 <= y <= gap`, and in z from
+/// the bottom at `z_box(t) = A sin(omega t)` to the lid ([`Container::lid_level`]): with
+/// [`Drive::Box`] the whole box moves and the lid is at `z_box(t) + height`; with
+/// [`Drive::Plate`] only the bottom plate moves and the lid stays at `height - A`, `height`
+/// above the plate's lowest position.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum WallId {
@@ -118,6 +121,17 @@ impl Walls {
     }
 }
 
+/// What the drive moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Drive {
+    /// The whole box: bottom, side and end walls and lid (the van Zon et al. cell).
+    #[default]
+    Box,
+    /// The bottom plate only; side walls, end walls and lid stay at rest (the 1998 code's 3-D
+    /// layer, Bizon et al. 1998).
+    Plate,
+}
+
 /// Container geometry and drive, reduced units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Container {
@@ -129,11 +143,30 @@ pub struct Container {
     pub amp: f64,
     /// Drive angular frequency omega (0: static box).
     pub omega: f64,
+    pub drive: Drive,
 }
 
 impl Container {
     pub fn driven(&self) -> bool {
         self.amp > 0.0 && self.omega > 0.0
+    }
+    /// Whether wall `w` moves with the drive.
+    #[inline]
+    pub fn moves(&self, w: WallId) -> bool {
+        self.driven() && (w == WallId::Bottom || self.drive == Drive::Box)
+    }
+    /// Height of the lid when the bottom is at `z_box`.
+    #[inline]
+    pub fn lid_level(&self, z_box: f64) -> f64 {
+        match self.drive {
+            Drive::Box => self.height + z_box,
+            Drive::Plate => self.height - self.amp,
+        }
+    }
+    /// The range of z that the container's inside ever covers: from the bottom's lowest
+    /// position to the lid's highest.
+    pub fn z_range(&self) -> (f64, f64) {
+        (-self.amp, self.lid_level(self.amp))
     }
     /// Height of the box bottom at phase `omega t`.
     pub fn z_box(&self, phase: f64) -> f64 {
@@ -164,8 +197,11 @@ impl Container {
 /// Everything the engine needs to know about a scene.
 #[derive(Debug, Clone, PartialEq)]
 pub struct World {
-    /// Sphere radius (0.5 in reduced units).
-    pub radius: f64,
+    /// Radius of the largest sphere (0.5 in reduced units without polydispersity): spheres
+    /// get their own radii, at most this; the pair-search grid is sized by it.
+    pub max_radius: f64,
+    /// How a sphere's mass follows from its radius.
+    pub mass_law: MassLaw,
     /// Gravity vector.
     pub gravity: DVec3,
     pub container: Container,
@@ -212,11 +248,12 @@ pub struct World {
     pub period: f64,
 }
 
-#[cfg(test)]
 impl World {
-    /// For the engine's unit tests: a static `width` x `gap` x `height` box with every wall,
-    /// elastic smooth contacts, gravity -1 along z, no TC, no pairs, a clock period of 1.
-    pub(crate) fn test_box(width: f64, gap: f64, height: f64) -> World {
+    /// A closed static `width` x `height` x `gap` box with every wall and no gravity, equal
+    /// spheres of diameter 1 in elastic smooth contacts (e = 1, mu = 0, beta0 = 0.35), TC off,
+    /// no recoil floor, no pairs, a clock period of 1: the bare engine for tests and
+    /// hand-built states, which set what they need on top.
+    pub fn closed_box(width: f64, gap: f64, height: f64) -> World {
         use crate::physics::model::{Restitution, RestitutionLaw, TcScope, TcTangential, TcWalls};
         let mat = Material {
             restitution: Restitution {
@@ -228,8 +265,9 @@ impl World {
             beta0: 0.35,
         };
         World {
-            radius: 0.5,
-            gravity: DVec3::new(0.0, 0.0, -1.0),
+            max_radius: 0.5,
+            mass_law: MassLaw::Volume,
+            gravity: DVec3::ZERO,
             container: Container {
                 width,
                 gap,
@@ -241,6 +279,7 @@ impl World {
                 },
                 amp: 0.0,
                 omega: 0.0,
+                drive: Drive::Box,
             },
             ball: mat,
             wall: mat,
@@ -266,6 +305,15 @@ impl World {
             crossing_new_cells: true,
             event_queue: QueueKind::Auto,
             period: 1.0,
+        }
+    }
+
+    /// For the engine's unit tests: [`World::closed_box`] with gravity -1 along z.
+    #[cfg(test)]
+    pub(crate) fn test_box(width: f64, gap: f64, height: f64) -> World {
+        World {
+            gravity: DVec3::new(0.0, 0.0, -1.0),
+            ..World::closed_box(width, gap, height)
         }
     }
 }

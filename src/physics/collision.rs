@@ -7,8 +7,11 @@
 //!
 //! Conventions (docs/physics.md §1.1, §1.4): for a pair, `n` points from j to i and the contact-point
 //! relative velocity is `u = (v_i - v_j) - R (w_i + w_j) x n`; for a wall, `n` points from the wall
-//! into the sphere and `u = (v - V_w) - R w x n`. Approaching means `u.n < 0`. Mass is 1 and the
-//! moment of inertia is `Q R^2` (solid sphere, `Q = 2/5`).
+//! into the sphere and `u = (v - V_w) - R w x n`. Approaching means `u.n < 0`. Each sphere has
+//! its own radius R and mass m ([`Sphere`]), and the moment of inertia `Q m R^2` (solid sphere,
+//! `Q = 2/5`); for two spheres `u = (v_i - v_j) - (R_i w_i + R_j w_j) x n` (docs/physics.md §1.3).
+//! Equal spheres take exactly the arithmetic of the equal-mass formulas (every mass ratio is
+//! then exactly 1), so a monodisperse run is bitwise what it was before spheres had sizes.
 
 use glam::DVec3;
 
@@ -68,19 +71,43 @@ pub struct Body {
     pub w: DVec3,
 }
 
-/// Pair collision (docs/physics.md §1.3). `n` is the unit normal from j to i, `radius` is R.
-/// `e_of_vn` maps the normal approach speed to the restitution to use.
-/// Returns `None` when the pair is not approaching (`u.n >= 0`): no impulse is applied.
+/// A sphere's size and mass (reduced units: length d, the mean diameter; mass m, the mass of a
+/// sphere of diameter d unless the mass law says otherwise).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sphere {
+    pub radius: f64,
+    pub mass: f64,
+}
+
+impl Sphere {
+    /// The reference sphere: diameter 1, mass 1.
+    pub const UNIT: Sphere = Sphere {
+        radius: 0.5,
+        mass: 1.0,
+    };
+}
+
+/// Pair collision (docs/physics.md §1.3). `n` is the unit normal from j to i; `sa` and `sb`
+/// are the two spheres' sizes and masses. `e_of_vn` maps the normal approach speed to the
+/// restitution to use. Returns `None` when the pair is not approaching (`u.n >= 0`): no
+/// impulse is applied.
 #[inline]
 pub fn collide_pair(
     a: &mut Body,
     b: &mut Body,
+    sa: Sphere,
+    sb: Sphere,
     n: DVec3,
-    radius: f64,
     e_of_vn: impl FnOnce(f64) -> f64,
     tangential: Tangential,
 ) -> Option<Outcome> {
-    let u = (a.v - b.v) - radius * (a.w + b.w).cross(n);
+    // Equal radii: R (w_i + w_j), the arithmetic of the equal-sphere formula.
+    let lever = if sa.radius == sb.radius {
+        sa.radius * (a.w + b.w)
+    } else {
+        sa.radius * a.w + sb.radius * b.w
+    };
+    let u = (a.v - b.v) - lever.cross(n);
     let un = u.dot(n);
     if un >= 0.0 {
         return None;
@@ -90,19 +117,28 @@ pub fn collide_pair(
     let slip = ut.length();
     let e = e_of_vn(vn);
     let beta = tangential.beta(e, vn, slip);
-    // v_i' = v_i - (1+e)/2 (u.n) n - q(1+beta)/(2(1+q)) u_t ; v_j' the opposite (§1.3).
+    // The impulse on i is J = 2 m_eff dv with m_eff = m_i m_j / (m_i + m_j) and dv the velocity
+    // change of equal spheres, -(1+e)/2 (u.n) n - q(1+beta)/(2(1+q)) u_t (§1.3); so
+    // v_i' = v_i - k_i dv and v_j' = v_j + k_j dv with k_i = 2 m_j/(m_i + m_j) (exactly 1 for
+    // equal masses). The tangential effective mass is m_eff q/(1+q) whatever the radii,
+    // because I = q m R^2.
+    let total = sa.mass + sb.mass;
+    let (ka, kb) = (2.0 * sb.mass / total, 2.0 * sa.mass / total);
     let eta = Q * (1.0 + beta) / (2.0 * (1.0 + Q));
     let dv = 0.5 * (1.0 + e) * un * n + eta * ut;
-    a.v -= dv;
-    b.v += dv;
+    a.v -= ka * dv;
+    b.v += kb * dv;
     if beta > -1.0 {
-        // Both spins change by the same vector (1+beta)/(2(1+q)R) n x u_t.
-        let dw = ((1.0 + beta) / (2.0 * (1.0 + Q) * radius)) * n.cross(ut);
-        a.w += dw;
-        b.w += dw;
+        // Each spin changes by k (1+beta)/(2(1+q)R) n x u_t with its own k and R.
+        let turn = n.cross(ut);
+        let c = (1.0 + beta) / (2.0 * (1.0 + Q) * sa.radius);
+        a.w += (ka * c) * turn;
+        let c = (1.0 + beta) / (2.0 * (1.0 + Q) * sb.radius);
+        b.w += (kb * c) * turn;
     }
-    let d_energy =
-        -0.25 * ((1.0 - e * e) * un * un + Q / (1.0 + Q) * (1.0 - beta * beta) * slip * slip);
+    let m_eff = sa.mass * sb.mass / total;
+    let d_energy = -(0.5 * m_eff)
+        * ((1.0 - e * e) * un * un + Q / (1.0 + Q) * (1.0 - beta * beta) * slip * slip);
     Some(Outcome {
         e,
         beta,
@@ -112,19 +148,21 @@ pub fn collide_pair(
     })
 }
 
-/// Sphere-wall collision (docs/physics.md §1.4). `n` points from the wall into the sphere, `wall_v` is
-/// the wall's velocity. `e_of_vn` maps the normal approach speed (relative to the wall) to e.
-/// Returns `None` when the sphere is not approaching the wall.
+/// Sphere-wall collision (docs/physics.md §1.4). `n` points from the wall into the sphere,
+/// `wall_v` is the wall's velocity (the wall's mass is infinite, so the velocity change does not
+/// depend on the sphere's mass, only the energy change does). `e_of_vn` maps the normal
+/// approach speed (relative to the wall) to e. Returns `None` when the sphere is not
+/// approaching the wall.
 #[inline]
 pub fn collide_wall(
     a: &mut Body,
+    s: Sphere,
     n: DVec3,
     wall_v: DVec3,
-    radius: f64,
     e_of_vn: impl FnOnce(f64) -> f64,
     tangential: Tangential,
 ) -> Option<Outcome> {
-    let u = (a.v - wall_v) - radius * a.w.cross(n);
+    let u = (a.v - wall_v) - s.radius * a.w.cross(n);
     let un = u.dot(n);
     if un >= 0.0 {
         return None;
@@ -137,10 +175,10 @@ pub fn collide_wall(
     let eta = Q * (1.0 + beta) / (1.0 + Q);
     a.v -= (1.0 + e) * un * n + eta * ut;
     if beta > -1.0 {
-        a.w += ((1.0 + beta) / ((1.0 + Q) * radius)) * n.cross(ut);
+        a.w += ((1.0 + beta) / ((1.0 + Q) * s.radius)) * n.cross(ut);
     }
-    let d_energy =
-        -0.5 * ((1.0 - e * e) * un * un + Q / (1.0 + Q) * (1.0 - beta * beta) * slip * slip);
+    let d_energy = -(0.5 * s.mass)
+        * ((1.0 - e * e) * un * un + Q / (1.0 + Q) * (1.0 - beta * beta) * slip * slip);
     Some(Outcome {
         e,
         beta,
@@ -150,10 +188,10 @@ pub fn collide_wall(
     })
 }
 
-/// Kinetic energy of a unit-mass sphere of radius `radius`, translation plus rotation.
+/// Kinetic energy of sphere `s`, translation plus rotation.
 #[inline]
-pub fn kinetic_energy(v: DVec3, w: DVec3, radius: f64) -> f64 {
-    0.5 * v.length_squared() + 0.5 * Q * radius * radius * w.length_squared()
+pub fn kinetic_energy(v: DVec3, w: DVec3, s: Sphere) -> f64 {
+    s.mass * (0.5 * v.length_squared() + 0.5 * Q * s.radius * s.radius * w.length_squared())
 }
 
 #[cfg(test)]
@@ -182,8 +220,9 @@ mod tests {
         let o = collide_pair(
             &mut a,
             &mut b,
+            Sphere::UNIT,
+            Sphere::UNIT,
             DVec3::X,
-            0.5,
             E07,
             Tangential::Walton {
                 mu: 0.5,
@@ -197,7 +236,8 @@ mod tests {
         assert!(vclose(a.w, DVec3::new(0.0, 0.0, 0.4821428571), 1e-9));
         assert!(vclose(b.w, a.w, 1e-15));
         assert!(close(o.d_energy, -0.1431696429, 1e-9));
-        let e_after = kinetic_energy(a.v, a.w, 0.5) + kinetic_energy(b.v, b.w, 0.5);
+        let e_after =
+            kinetic_energy(a.v, a.w, Sphere::UNIT) + kinetic_energy(b.v, b.w, Sphere::UNIT);
         assert!(close(e_after - 0.625, o.d_energy, 1e-12));
     }
 
@@ -215,8 +255,9 @@ mod tests {
         let o = collide_pair(
             &mut a,
             &mut b,
+            Sphere::UNIT,
+            Sphere::UNIT,
             DVec3::X,
-            0.5,
             E07,
             Tangential::Walton {
                 mu: 0.1,
@@ -258,9 +299,9 @@ mod tests {
             let e0 = 0.5 * (a.v - vw).length_squared();
             let o = collide_wall(
                 &mut a,
+                Sphere::UNIT,
                 DVec3::Y,
                 vw,
-                0.5,
                 E07,
                 Tangential::Walton { mu, beta0: 0.35 },
             )
@@ -283,9 +324,9 @@ mod tests {
         };
         collide_wall(
             &mut a,
+            Sphere::UNIT,
             DVec3::Z,
             DVec3::ZERO,
-            0.5,
             E07,
             Tangential::Walton {
                 mu: 0.5,
@@ -307,9 +348,12 @@ mod tests {
         };
         let o = collide_wall(
             &mut a,
+            Sphere {
+                radius: r,
+                mass: 1.0,
+            },
             DVec3::Z,
             DVec3::ZERO,
-            r,
             E07,
             Tangential::Walton {
                 mu: 0.5,
@@ -333,17 +377,163 @@ mod tests {
             v: DVec3::ZERO,
             w: DVec3::ZERO,
         };
-        assert!(
-            collide_pair(&mut a, &mut b, DVec3::X, 0.5, E07, Tangential::Fixed(-1.0)).is_none()
-        );
-        assert!(collide_wall(
+        assert!(collide_pair(
             &mut a,
+            &mut b,
+            Sphere::UNIT,
+            Sphere::UNIT,
             DVec3::X,
-            DVec3::ZERO,
-            0.5,
             E07,
             Tangential::Fixed(-1.0)
         )
         .is_none());
+        assert!(collide_wall(
+            &mut a,
+            Sphere::UNIT,
+            DVec3::X,
+            DVec3::ZERO,
+            E07,
+            Tangential::Fixed(-1.0)
+        )
+        .is_none());
+    }
+
+    /// Unequal spheres: a head-on elastic smooth collision gives the textbook 1-D result
+    /// v_i' = ((m_i - m_j) v_i + 2 m_j v_j) / (m_i + m_j).
+    #[test]
+    fn unequal_head_on_elastic_is_the_textbook_result() {
+        let (sa, sb) = (
+            Sphere {
+                radius: 0.6,
+                mass: 1.728,
+            },
+            Sphere {
+                radius: 0.45,
+                mass: 0.729,
+            },
+        );
+        let (v1, v2) = (-1.3, 0.4);
+        let mut a = Body {
+            v: DVec3::new(v1, 0.0, 0.0),
+            w: DVec3::ZERO,
+        };
+        let mut b = Body {
+            v: DVec3::new(v2, 0.0, 0.0),
+            w: DVec3::ZERO,
+        };
+        let o = collide_pair(
+            &mut a,
+            &mut b,
+            sa,
+            sb,
+            DVec3::X,
+            |_| 1.0,
+            Tangential::Fixed(-1.0),
+        )
+        .expect("approaching");
+        let (m1, m2) = (sa.mass, sb.mass);
+        assert!(close(
+            a.v.x,
+            ((m1 - m2) * v1 + 2.0 * m2 * v2) / (m1 + m2),
+            1e-14
+        ));
+        assert!(close(
+            b.v.x,
+            ((m2 - m1) * v2 + 2.0 * m1 * v1) / (m1 + m2),
+            1e-14
+        ));
+        assert!(o.d_energy.abs() < 1e-15);
+    }
+
+    /// Unequal spheres, Walton's rule in both branches: momentum and angular momentum about the
+    /// contact point are conserved, the normal and tangential contact velocities become
+    /// -e u_n and -beta u_t, and the energy changes by exactly `d_energy` (§1.3, §1.5).
+    #[test]
+    fn unequal_pair_conserves_momenta_and_books_its_energy() {
+        let sa = Sphere {
+            radius: 0.505,
+            mass: 1.030_301,
+        };
+        let sb = Sphere {
+            radius: 0.4952,
+            mass: 0.4,
+        };
+        let n = DVec3::new(0.3, -0.5, 0.8).normalize();
+        for mu in [0.5, 0.05] {
+            let a0 = Body {
+                v: DVec3::new(-0.7, 0.9, -1.1),
+                w: DVec3::new(0.4, -2.0, 1.3),
+            };
+            let b0 = Body {
+                v: DVec3::new(0.2, -0.3, 0.5),
+                w: DVec3::new(-1.5, 0.6, 0.9),
+            };
+            let (mut a, mut b) = (a0, b0);
+            let o = collide_pair(
+                &mut a,
+                &mut b,
+                sa,
+                sb,
+                n,
+                |_| 0.7,
+                Tangential::Walton { mu, beta0: 0.35 },
+            )
+            .expect("approaching");
+            let p = |x: &Body, y: &Body| sa.mass * x.v + sb.mass * y.v;
+            assert!(vclose(p(&a, &b), p(&a0, &b0), 1e-14));
+            // Angular momentum about the contact point c: the centres are at c + R_i n and
+            // c - R_j n.
+            let l = |x: &Body, y: &Body| {
+                sa.mass * (sa.radius * n).cross(x.v)
+                    + Q * sa.mass * sa.radius * sa.radius * x.w
+                    + sb.mass * (-sb.radius * n).cross(y.v)
+                    + Q * sb.mass * sb.radius * sb.radius * y.w
+            };
+            assert!(vclose(l(&a, &b), l(&a0, &b0), 1e-14));
+            let u = |x: &Body, y: &Body| (x.v - y.v) - (sa.radius * x.w + sb.radius * y.w).cross(n);
+            let (u0, u1) = (u(&a0, &b0), u(&a, &b));
+            assert!(close(u1.dot(n), -0.7 * u0.dot(n), 1e-13));
+            let t0 = u0 - u0.dot(n) * n;
+            let t1 = u1 - u1.dot(n) * n;
+            assert!(
+                vclose(t1, -o.beta * t0, 1e-13),
+                "mu {mu}: {t1:?} vs {:?}",
+                -o.beta * t0
+            );
+            let e =
+                |x: &Body, y: &Body| kinetic_energy(x.v, x.w, sa) + kinetic_energy(y.v, y.w, sb);
+            assert!(close(e(&a, &b) - e(&a0, &b0), o.d_energy, 1e-13));
+        }
+    }
+
+    /// Equal spheres of any size and mass give the equal-mass formula bit for bit.
+    #[test]
+    fn equal_spheres_take_the_equal_mass_arithmetic() {
+        let s = Sphere::UNIT;
+        let big = Sphere {
+            radius: 0.5,
+            mass: 3.0,
+        };
+        let run = |sa, sb| {
+            let mut a = Body {
+                v: DVec3::new(-0.7, 0.9, -1.1),
+                w: DVec3::new(0.4, -2.0, 1.3),
+            };
+            let mut b = Body {
+                v: DVec3::new(0.2, -0.3, 0.5),
+                w: DVec3::new(-1.5, 0.6, 0.9),
+            };
+            let n = DVec3::new(0.3, -0.5, 0.8).normalize();
+            let t = Tangential::Walton {
+                mu: 0.5,
+                beta0: 0.35,
+            };
+            let o = collide_pair(&mut a, &mut b, sa, sb, n, |_| 0.7, t).expect("approaching");
+            (a, b, o)
+        };
+        let (a1, b1, o1) = run(s, s);
+        let (a3, b3, o3) = run(big, big);
+        assert_eq!((a1, b1), (a3, b3));
+        assert_eq!(o3.d_energy, 3.0 * o1.d_energy);
     }
 }

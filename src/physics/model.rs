@@ -48,6 +48,34 @@ impl Restitution {
     }
 }
 
+/// How a sphere's mass follows from its size (with polydispersity; equal spheres have mass 1
+/// either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MassLaw {
+    /// One material: mass proportional to volume, m = (d_i / d)^3 (default).
+    #[default]
+    Volume,
+    /// Every sphere has mass 1 whatever its size, while its moment of inertia is
+    /// (2/5)(d_i/2)^2: the 1998 Bizon et al. code (docs/physics.md §8.3).
+    Equal,
+}
+
+impl MassLaw {
+    /// The mass of a sphere of radius `radius` (reduced units: the sphere of diameter 1 has
+    /// mass 1, exactly).
+    #[inline]
+    pub fn mass(self, radius: f64) -> f64 {
+        match self {
+            MassLaw::Volume => {
+                let d = 2.0 * radius;
+                d * d * d
+            }
+            MassLaw::Equal => 1.0,
+        }
+    }
+}
+
 /// One contact type's material: restitution, Coulomb friction and rotational restitution.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {

@@ -296,7 +296,7 @@ fn layout(kind: SceneKind, world: &World, length: f64, ball: [f64; 3]) -> Node {
             ],
             &[1.0, 1.3],
         ),
-        SceneKind::Monolayer | SceneKind::Cooling | SceneKind::Map => vertical(
+        SceneKind::Monolayer | SceneKind::Cooling | SceneKind::Layer | SceneKind::Map => vertical(
             vec![
                 horizontal(
                     vec![

@@ -288,7 +288,7 @@ impl Logger {
             description: description(setup, v_ref),
             single: setup.single_particle(),
             plate: setup.kind == SceneKind::Plate,
-            radius: (setup.world.radius * u.length) as f32,
+            radius: (setup.world.max_radius * u.length) as f32,
             v_ref: v_ref as f32,
             size: [
                 (c.width * u.length) as f32,
@@ -959,7 +959,7 @@ fn description(setup: &Setup, v_ref: f64) -> String {
         gamma = p.gamma,
         walls = walls.join(", "),
         tu = u.time,
-        w_ref = v_ref / (setup.world.radius * u.length),
+        w_ref = v_ref / (setup.world.max_radius * u.length),
         spin_every = SPIN_EVERY,
         amp = setup.world.container.amp * u.length,
         blo = p.band_lo,

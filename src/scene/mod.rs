@@ -4,6 +4,8 @@
 //! Each scene models only what it needs: the single-particle scenes have no pair work, the plate
 //! scene has no side or end walls, the cooling box has no drive and no gravity.
 
+mod layer;
+
 use std::f64::consts::{PI, TAU};
 
 use glam::DVec3;
@@ -12,7 +14,7 @@ use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
 
 use crate::config::{out_of_range, validate_common, ConfigError, Params, Units, WallSlip};
-use crate::engine::{Container, ParticleState, Walls, World};
+use crate::engine::{Container, Drive, ParticleState, SimError, Simulation, Walls, World};
 use crate::physics::model::{Material, Restitution, RestitutionLaw, TcModel};
 
 /// The seeded random generator used everywhere (a stable algorithm: PCG-64).
@@ -25,6 +27,8 @@ pub enum SceneKind {
     Single,
     Plate,
     Cooling,
+    /// The 3-D layer of Bizon et al. 1998 on a vibrated plate (its Fig. 1 patterns).
+    Layer,
     /// The paper's discrete map model of a damped, randomly kicked particle (no engine).
     Map,
 }
@@ -63,6 +67,13 @@ pub const SCENES: &[SceneInfo] = &[
         kind: SceneKind::Cooling,
         summary: "closed static box, no gravity, elastic smooth walls: homogeneous cooling",
         defaults: cooling_defaults,
+    },
+    SceneInfo {
+        name: "layer",
+        kind: SceneKind::Layer,
+        summary: "Bizon et al. 1998's 3-D layer: 60,000 spheres on a plate under a 100 d x 100 d \
+                  box (Fig. 1 patterns; case=a..h)",
+        defaults: layer::defaults,
     },
     SceneInfo {
         name: "map",
@@ -149,6 +160,8 @@ pub struct Setup {
     pub units: Units,
     pub world: World,
     pub initial: Vec<ParticleState>,
+    /// Each sphere's radius, reduced units (all `world.max_radius` without polydispersity).
+    pub radii: Vec<f64>,
 }
 
 impl Setup {
@@ -159,6 +172,10 @@ impl Setup {
     /// Drive period in seconds, if driven.
     pub fn period_s(&self) -> Option<f64> {
         (self.params.frequency > 0.0).then(|| 1.0 / self.params.frequency)
+    }
+    /// A simulation of the scene from its initial state.
+    pub fn simulation(&self) -> Result<Simulation, SimError> {
+        Simulation::with_radii(self.world.clone(), &self.initial, &self.radii)
     }
 }
 
@@ -187,17 +204,28 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
             if let Some(phi) = p.packing_fraction {
                 let side = (p.n as f64 * PI / 6.0 / phi).cbrt();
                 p.box_width = side;
-                p.box_gap = side;
+                p.box_gap = Some(side);
                 p.box_height = side;
             }
         }
         // The map model has no engine state; its world below is built from the (valid) box
         // defaults and never simulated.
-        SceneKind::Monolayer | SceneKind::Map => {}
+        SceneKind::Monolayer | SceneKind::Layer | SceneKind::Map => {}
+    }
+    if p.case.is_some() && info.kind != SceneKind::Layer {
+        return Err(out_of_range(
+            "case",
+            format!("\"{}\"", p.case.map_or("", |c| c.name())),
+            "unset: `case` is a panel of the `layer` scene",
+        ));
     }
     if matches!(
         info.kind,
-        SceneKind::Monolayer | SceneKind::Single | SceneKind::Plate | SceneKind::Map
+        SceneKind::Monolayer
+            | SceneKind::Single
+            | SceneKind::Plate
+            | SceneKind::Layer
+            | SceneKind::Map
     ) && p.frequency <= 0.0
     {
         return Err(out_of_range(
@@ -219,11 +247,19 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
             lid: true,
         },
     };
+    let drive = match info.kind {
+        SceneKind::Layer => Drive::Plate,
+        _ => Drive::Box,
+    };
     let world = world_from(
         &p,
         &units,
         walls,
-        matches!(info.kind, SceneKind::Monolayer | SceneKind::Cooling),
+        drive,
+        matches!(
+            info.kind,
+            SceneKind::Monolayer | SceneKind::Cooling | SceneKind::Layer
+        ),
     )?;
     check_grid(&world)?;
     let mut rng = SimRng::seed_from_u64(p.seed);
@@ -240,7 +276,7 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
         SceneKind::Monolayer => {
             let positions = layered_lattice(&world, p.n, &mut rng)?;
             let mut states = random_velocities(positions, &p, &units, &mut rng);
-            if p.box_gap <= 1.0 {
+            if world.container.gap <= 1.0 {
                 // A gap of exactly one diameter leaves no room across it: a ball with v_y != 0
                 // would bounce between the touching sidewalls at zero distance for ever. With
                 // v_y = 0 and spins about y only, every normal and slip stays in the x-z plane,
@@ -257,8 +293,14 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
             let positions = cubic_lattice(&world, p.n, &mut rng)?;
             random_velocities(positions, &p, &units, &mut rng)
         }
+        SceneKind::Layer => {
+            let positions = layer::lattice(&world, p.n, &mut rng)?;
+            layer::velocities(positions, p.initial_speed / units.velocity(), &mut rng)
+        }
         SceneKind::Map => Vec::new(),
     };
+    // Drawn last, so that equal spheres leave the initial state's draws as they were.
+    let radii = radii(p.polydispersity, initial.len(), &mut rng);
     Ok(Setup {
         scene: info.name,
         kind: info.kind,
@@ -266,11 +308,34 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
         units,
         world,
         initial,
+        radii,
     })
 }
 
+/// A radius as the engine stores it (an f32 value, exactly).
+pub fn radius_on_f32_grid(r: f64) -> f64 {
+    f64::from(r as f32)
+}
+
+/// Radii of `n` spheres whose diameters are uniform in d [1 - p, 1 + p] (the 1998 code's
+/// `PDIAM (1 + 2 PDISP (U - 1/2))`), on the f32 grid; no draws for p = 0.
+fn radii(p: f64, n: usize, rng: &mut SimRng) -> Vec<f64> {
+    if p == 0.0 {
+        return vec![0.5; n];
+    }
+    (0..n)
+        .map(|_| radius_on_f32_grid(0.5 * (1.0 + p * (2.0 * rng.random::<f64>() - 1.0))))
+        .collect()
+}
+
 /// The engine's world in reduced units.
-fn world_from(p: &Params, u: &Units, walls: Walls, pairs: bool) -> Result<World, ConfigError> {
+fn world_from(
+    p: &Params,
+    u: &Units,
+    walls: Walls,
+    drive: Drive,
+    pairs: bool,
+) -> Result<World, ConfigError> {
     let g_red = p.gravity * u.time * u.time / u.length;
     let (st, ct) = p.tilt_deg.to_radians().sin_cos();
     let (sa, ca) = p.tilt_azimuth_deg.to_radians().sin_cos();
@@ -297,18 +362,25 @@ fn world_from(p: &Params, u: &Units, walls: Walls, pairs: bool) -> Result<World,
     } else {
         1.0
     };
-    if walls.sides && p.box_gap <= 1.0 && gravity.y != 0.0 {
+    let gap = p.box_gap.unwrap_or(p.box_width);
+    // The largest sphere (the radii drawn by `radii` round to at most this).
+    let max_radius = radius_on_f32_grid(0.5 * (1.0 + p.polydispersity));
+    let d_max = 2.0 * max_radius;
+    if walls.sides && gap <= 1.0 && gravity.y != 0.0 {
         return Err(out_of_range(
             "tilt_azimuth_deg",
             p.tilt_azimuth_deg,
             "0 or 180 when box_gap = 1 (a ball pressed onto both sidewalls cannot be simulated)",
         ));
     }
-    if walls.lid && p.box_height <= 1.0 + 2.0 * amp {
+    if walls.lid && p.box_height <= d_max + 2.0 * amp {
         return Err(out_of_range(
             "box_height",
             p.box_height,
-            &format!("> {:.4} diameters (1 + 2 A/d)", 1.0 + 2.0 * amp),
+            &format!(
+                "> {:.4} diameters (the largest diameter + 2 A/d)",
+                d_max + 2.0 * amp
+            ),
         ));
     }
     let v_scale = (g_red * 1.0).sqrt();
@@ -320,15 +392,17 @@ fn world_from(p: &Params, u: &Units, walls: Walls, pairs: bool) -> Result<World,
     let e_wall = p.restitution_wall.unwrap_or(p.restitution);
     let beta_wall = p.beta0_wall.unwrap_or(p.beta0);
     Ok(World {
-        radius: 0.5,
+        max_radius,
+        mass_law: p.mass_law,
         gravity,
         container: Container {
             width: p.box_width,
-            gap: p.box_gap,
+            gap,
             height: p.box_height,
             walls,
             amp,
             omega,
+            drive,
         },
         ball: Material {
             restitution: restitution(p.restitution),
@@ -371,7 +445,7 @@ fn world_from(p: &Params, u: &Units, walls: Walls, pairs: bool) -> Result<World,
 
 fn check_inside(world: &World, r: DVec3) -> Result<(), ConfigError> {
     let c = &world.container;
-    let rad = world.radius;
+    let rad = world.max_radius;
     let bad = |axis: &str, lo: f64, hi: f64, v: f64| ConfigError::OutOfRange {
         key: "initial_position",
         value: format!("{axis} = {v} d"),
@@ -405,8 +479,9 @@ fn check_grid(world: &World) -> Result<(), ConfigError> {
         return Ok(());
     }
     let c = &world.container;
-    let cell = world.cell_factor * 2.0 * world.radius;
-    let cells: f64 = [c.width, c.gap, c.height + 2.0 * c.amp]
+    let cell = world.cell_factor * 2.0 * world.max_radius;
+    let (z_lo, z_hi) = c.z_range();
+    let cells: f64 = [c.width, c.gap, z_hi - z_lo]
         .iter()
         .map(|e| (e / cell).floor().max(1.0) + 2.0)
         .product();
@@ -420,12 +495,12 @@ fn check_grid(world: &World) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// Balls on a square lattice in x-z (spacing 1.1 d, small jitter, random y in the gap), rows
-/// from just above the plate's highest position upward.
+/// Balls on a square lattice in x-z (spacing 1.1 times the largest diameter, small jitter,
+/// random y in the gap), rows from just above the plate's highest position upward.
 fn layered_lattice(world: &World, n: usize, rng: &mut SimRng) -> Result<Vec<DVec3>, ConfigError> {
     let c = &world.container;
-    let rad = world.radius;
-    let spacing = 1.1;
+    let rad = world.max_radius;
+    let spacing = 1.1 * (2.0 * rad);
     let jitter = 0.02;
     let per_row = (((c.width - 2.0 * rad - 2.0 * jitter) / spacing).floor() as usize) + 1;
     let z0 = c.amp + rad + jitter + 0.01;
@@ -463,18 +538,19 @@ fn layered_lattice(world: &World, n: usize, rng: &mut SimRng) -> Result<Vec<DVec
 /// Balls on a cubic lattice filling a box (cooling), with small jitter.
 fn cubic_lattice(world: &World, n: usize, rng: &mut SimRng) -> Result<Vec<DVec3>, ConfigError> {
     let c = &world.container;
-    let rad = world.radius;
+    let rad = world.max_radius;
+    let d_max = 2.0 * rad;
     let k = (n as f64).cbrt().ceil() as usize;
     let spacing = |l: f64| (l - 2.0 * rad) / (k as f64);
     let (sx, sy, sz) = (spacing(c.width), spacing(c.gap), spacing(c.height));
     let s_min = sx.min(sy).min(sz);
-    if s_min < 1.001 {
+    if s_min < 1.001 * d_max {
         return Err(ConfigError::DoesNotFit(format!(
             "`n` = {n}: does not fit the {:.3} d cubic box on the starting lattice (spacing {s_min:.4} d < 1)",
             c.width
         )));
     }
-    let jitter = 0.25 * (s_min - 1.0).min(1.0);
+    let jitter = 0.25 * (s_min - d_max).min(1.0);
     let mut out = Vec::with_capacity(n);
     'fill: for iz in 0..k {
         for iy in 0..k {

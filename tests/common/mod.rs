@@ -2,10 +2,7 @@
 #![allow(dead_code)]
 
 use sidewall::config::parse_set;
-use sidewall::engine::{Container, Walls, World};
-use sidewall::physics::model::{
-    Material, Restitution, RestitutionLaw, TcModel, TcScope, TcTangential, TcWalls,
-};
+use sidewall::engine::World;
 use sidewall::run::{run, Observation, Observer, RunOptions, Summary};
 use sidewall::scene::{self, Setup};
 
@@ -67,53 +64,14 @@ pub fn bare_world(
     pairs: bool,
     period: f64,
 ) -> World {
-    let mat = |mu| Material {
-        restitution: Restitution {
-            e_min: e,
-            law: RestitutionLaw::Constant,
-            v_scale: 1.0,
-        },
-        mu,
-        beta0: 0.35,
-    };
-    World {
-        radius: 0.5,
-        gravity: glam::DVec3::ZERO,
-        container: Container {
-            width: size[0],
-            gap: size[1],
-            height: size[2],
-            walls: Walls {
-                ends: true,
-                sides: true,
-                lid: true,
-            },
-            amp: 0.0,
-            omega: 0.0,
-        },
-        ball: mat(mu_ball),
-        wall: mat(mu_wall),
-        bottom: mat(mu_wall),
-        tc: TcModel {
-            tc: 0.0,
-            scope: TcScope::All,
-            tangential: TcTangential::Smooth,
-            bottom_tangential: TcTangential::Smooth,
-            walls: TcWalls::Window,
-        },
-        v_floor: 0.0,
-        max_event_rate: 1e9,
-        root_tol: 1e-14,
-        position_correction: true,
-        plate_prefilter: true,
-        plate_band_entry: true,
-        moving_wall_slip: true,
-        wall_spin_sign: 1.0,
-        bottom_spin_sign: 1.0,
-        pairs,
-        cell_factor: 1.0,
-        crossing_new_cells: true,
-        event_queue: Default::default(),
-        period,
+    let mut w = World::closed_box(size[0], size[1], size[2]);
+    for (material, mu) in [
+        (&mut w.ball, mu_ball),
+        (&mut w.wall, mu_wall),
+        (&mut w.bottom, mu_wall),
+    ] {
+        material.restitution.e_min = e;
+        material.mu = mu;
     }
+    World { pairs, period, ..w }
 }

@@ -10,7 +10,15 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::engine::QueueKind;
-use crate::physics::model::{RestitutionLaw, TcScope, TcTangential, TcWalls};
+use crate::physics::model::{MassLaw, RestitutionLaw, TcScope, TcTangential, TcWalls};
+
+mod case;
+mod keys;
+mod validate;
+
+pub use case::{CaseInfo, LayerCase};
+pub use keys::{KeyDoc, KEYS};
+pub use validate::{validate_common, MAX_POLYDISPERSITY};
 
 /// Standard gravity, used as the time unit's reference when the scene has no gravity.
 pub const G_STANDARD: f64 = 9.80665;
@@ -45,7 +53,8 @@ pub enum Compat {
     None,
     /// The model the 1998 Bizon et al. code implements as released (docs/physics.md, "The
     /// 1998 code"): `tc_walls = always`, `tc_tangential_bottom = walton`,
-    /// `sidewall_slip = static`, `sidewall_spin = reversed`, `bottom_spin = reversed`.
+    /// `sidewall_slip = static`, `sidewall_spin = reversed`, `bottom_spin = reversed`,
+    /// `mass_law = equal`.
     Bizon1998,
 }
 
@@ -60,6 +69,7 @@ impl Compat {
                 ("sidewall_slip", s("moving")),
                 ("sidewall_spin", s("physical")),
                 ("bottom_spin", s("physical")),
+                ("mass_law", s("volume")),
             ],
             Compat::Bizon1998 => vec![
                 ("tc_walls", s("always")),
@@ -67,6 +77,7 @@ impl Compat {
                 ("sidewall_slip", s("static")),
                 ("sidewall_spin", s("reversed")),
                 ("bottom_spin", s("reversed")),
+                ("mass_law", s("equal")),
             ],
         }
     }
@@ -109,6 +120,11 @@ fn enabled() -> bool {
     true
 }
 
+/// The layer depth of the 1998 paper's f* (Bizon et al. 1998: H = 5.42 d).
+fn default_layer_depth() -> f64 {
+    5.42
+}
+
 /// The paper's camera: 1000 frames per second.
 fn default_frame_interval() -> f64 {
     1e-3
@@ -122,6 +138,15 @@ pub struct Params {
     pub diameter: f64,
     pub density: f64,
     pub frequency: f64,
+    /// f* = f sqrt(H/g) with H = `layer_depth` d; when set, it fixes `frequency`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub f_star: Option<f64>,
+    #[serde(default = "default_layer_depth")]
+    pub layer_depth: f64,
+    /// A panel of the 1998 paper's Fig. 1 (the `layer` scene): sets `gamma`, `f_star` and
+    /// `cycles`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub case: Option<LayerCase>,
     pub gamma: f64,
     pub restitution: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -150,11 +175,18 @@ pub struct Params {
     pub sidewall_spin: SpinCoupling,
     #[serde(default)]
     pub bottom_spin: SpinCoupling,
+    /// Diameters uniform in d [1 - p, 1 + p] (0: equal spheres).
+    #[serde(default)]
+    pub polydispersity: f64,
+    #[serde(default)]
+    pub mass_law: MassLaw,
     pub gravity: f64,
     pub tilt_deg: f64,
     pub tilt_azimuth_deg: f64,
     pub box_width: f64,
-    pub box_gap: f64,
+    /// Unset: the same as `box_width` (a square box, the layer scene).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub box_gap: Option<f64>,
     pub box_height: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub packing_fraction: Option<f64>,
@@ -196,311 +228,6 @@ pub struct Params {
     pub kick_probability: f64,
     pub iterations: u64,
 }
-
-/// One documented key: name, unit, meaning.
-pub struct KeyDoc {
-    pub key: &'static str,
-    pub unit: &'static str,
-    pub doc: &'static str,
-}
-
-/// The keys, in the order `--print-config` shows them.
-pub const KEYS: &[KeyDoc] = &[
-    KeyDoc {
-        key: "n",
-        unit: "",
-        doc: "number of spheres",
-    },
-    KeyDoc {
-        key: "diameter",
-        unit: "m",
-        doc: "sphere diameter d",
-    },
-    KeyDoc {
-        key: "density",
-        unit: "kg/m^3",
-        doc: "sphere material density",
-    },
-    KeyDoc {
-        key: "frequency",
-        unit: "Hz",
-        doc: "drive frequency f (0: static box)",
-    },
-    KeyDoc {
-        key: "gamma",
-        unit: "",
-        doc: "drive strength Gamma = 4 pi^2 f^2 A / g (0: static box)",
-    },
-    KeyDoc {
-        key: "restitution",
-        unit: "",
-        doc: "minimum normal restitution e of ball-ball contacts, in (0, 1]",
-    },
-    KeyDoc {
-        key: "restitution_wall",
-        unit: "",
-        doc: "e of ball-container contacts (unset: same as restitution)",
-    },
-    KeyDoc {
-        key: "restitution_law",
-        unit: "",
-        doc: "`velocity`: e(v) = max(e, 1-(1-e)(v/sqrt(g d))^(3/4)); `constant`: e",
-    },
-    KeyDoc {
-        key: "mu_ball",
-        unit: "",
-        doc: "ball-ball Coulomb friction",
-    },
-    KeyDoc {
-        key: "mu_wall",
-        unit: "",
-        doc: "ball-container friction (sidewalls, end walls, lid; bottom unless mu_bottom)",
-    },
-    KeyDoc {
-        key: "mu_bottom",
-        unit: "",
-        doc: "ball-bottom friction (unset: same as mu_wall)",
-    },
-    KeyDoc {
-        key: "beta0",
-        unit: "",
-        doc: "maximum tangential restitution, in [-1, 1]",
-    },
-    KeyDoc {
-        key: "beta0_wall",
-        unit: "",
-        doc: "beta0 of ball-container contacts (unset: same as beta0)",
-    },
-    KeyDoc {
-        key: "tc",
-        unit: "s",
-        doc: "TC model contact time (0: TC off)",
-    },
-    KeyDoc {
-        key: "tc_scope",
-        unit: "",
-        doc: "`all` collisions or `pairs` only",
-    },
-    KeyDoc {
-        key: "tc_tangential",
-        unit: "",
-        doc: "TC's tangential part: `smooth` (beta=-1), `rough` (beta=+1), `walton`",
-    },
-    KeyDoc {
-        key: "compat",
-        unit: "",
-        doc: "`none`: the model the paper states; `bizon1998`: the 1998 code's model (sets the \
-              defaults of tc_walls, tc_tangential_bottom, sidewall_slip, sidewall_spin, \
-              bottom_spin; a key given explicitly wins)",
-    },
-    KeyDoc {
-        key: "tc_walls",
-        unit: "",
-        doc: "TC at side walls, end walls and lid: `window` (like any collision) or `always` \
-              (every such collision elastic when TC is on; Walton's beta kept at side and end \
-              walls, beta=-1 at the lid: 1998 code)",
-    },
-    KeyDoc {
-        key: "tc_tangential_bottom",
-        unit: "",
-        doc: "TC's tangential part at the bottom: `smooth`, `rough`, `walton` (unset: as \
-              tc_tangential; 1998 code: walton)",
-    },
-    KeyDoc {
-        key: "sidewall_slip",
-        unit: "",
-        doc: "slip at side/end walls: `moving` (includes the box velocity) or `static` (1998 code)",
-    },
-    KeyDoc {
-        key: "sidewall_spin",
-        unit: "",
-        doc: "spin coupling of friction at side walls, end walls and lid: `physical` or \
-              `reversed` (the 1998 code's contact vector)",
-    },
-    KeyDoc {
-        key: "bottom_spin",
-        unit: "",
-        doc: "spin coupling of friction at the bottom: `physical` or `reversed` (the 1998 code \
-              as released)",
-    },
-    KeyDoc {
-        key: "gravity",
-        unit: "m/s^2",
-        doc: "magnitude of gravity g",
-    },
-    KeyDoc {
-        key: "tilt_deg",
-        unit: "deg",
-        doc: "tilt of gravity from -z",
-    },
-    KeyDoc {
-        key: "tilt_azimuth_deg",
-        unit: "deg",
-        doc: "direction of the tilt in the x-y plane (0: toward +x, 90: +y)",
-    },
-    KeyDoc {
-        key: "box_width",
-        unit: "d",
-        doc: "box width along x (end wall to end wall)",
-    },
-    KeyDoc {
-        key: "box_gap",
-        unit: "d",
-        doc: "sidewall separation along y (>= 1)",
-    },
-    KeyDoc {
-        key: "box_height",
-        unit: "d",
-        doc: "box height along z (bottom to lid)",
-    },
-    KeyDoc {
-        key: "packing_fraction",
-        unit: "",
-        doc: "cooling: volume fraction; sets a cubic box from n",
-    },
-    KeyDoc {
-        key: "seed",
-        unit: "",
-        doc: "random seed (initial state)",
-    },
-    KeyDoc {
-        key: "initial_position",
-        unit: "m",
-        doc: "single-particle scenes: initial centre [x, y, z]",
-    },
-    KeyDoc {
-        key: "initial_velocity",
-        unit: "m/s",
-        doc: "single-particle scenes: initial velocity",
-    },
-    KeyDoc {
-        key: "initial_spin",
-        unit: "rad/s",
-        doc: "single-particle scenes: initial angular velocity",
-    },
-    KeyDoc {
-        key: "initial_speed",
-        unit: "m/s",
-        doc: "many-particle scenes: rms of each initial velocity component",
-    },
-    KeyDoc {
-        key: "initial_spin_rms",
-        unit: "rad/s",
-        doc: "many-particle scenes: rms of each initial spin component",
-    },
-    KeyDoc {
-        key: "cycles",
-        unit: "cycles",
-        doc: "run length in drive cycles (driven scenes)",
-    },
-    KeyDoc {
-        key: "duration",
-        unit: "s",
-        doc: "run length in seconds (overrides cycles)",
-    },
-    KeyDoc {
-        key: "min_recoil_speed",
-        unit: "m/s",
-        doc: "minimum recoil off a wall that pushes the ball back",
-    },
-    KeyDoc {
-        key: "max_event_rate",
-        unit: "1/s",
-        doc: "run-away guard: events per particle per simulated second",
-    },
-    KeyDoc {
-        key: "plate_root_tol",
-        unit: "periods",
-        doc: "time tolerance of the plate root polish",
-    },
-    KeyDoc {
-        key: "position_correction",
-        unit: "",
-        doc: "put a ball exactly onto the wall after each wall collision",
-    },
-    KeyDoc {
-        key: "plate_band_entry",
-        unit: "",
-        doc: "a ball far above the plate gets the time it enters the plate's band of motion, \
-              and its plate root is searched only then (false: searched after every change)",
-    },
-    KeyDoc {
-        key: "plate_prefilter",
-        unit: "",
-        doc: "search a plate root only once a cheap lower bound on its time says it could be \
-              the ball's next event (identical results; false: search after every change)",
-    },
-    KeyDoc {
-        key: "cell_factor",
-        unit: "d",
-        doc: "minimum cell size of the neighbour grid",
-    },
-    KeyDoc {
-        key: "crossing_new_cells",
-        unit: "",
-        doc: "after a cell crossing, search only the cells it made adjacent and keep the \
-              earliest contact found before with the rest (false: search the whole \
-              neighbourhood again; the same collisions to round-off)",
-    },
-    KeyDoc {
-        key: "event_queue",
-        unit: "",
-        doc: "`auto`: a calendar queue over a binary heap from 4096 particles on, the heap \
-              below; or always `heap` or `calendar` (identical results, speed only)",
-    },
-    KeyDoc {
-        key: "band_lo",
-        unit: "d",
-        doc: "measurement band: lower height",
-    },
-    KeyDoc {
-        key: "band_hi",
-        unit: "d",
-        doc: "measurement band: upper height",
-    },
-    KeyDoc {
-        key: "band_reference",
-        unit: "",
-        doc: "band heights above the plate's `mean` position or the instantaneous `plate`",
-    },
-    KeyDoc {
-        key: "phases",
-        unit: "",
-        doc: "measurement samples per drive cycle",
-    },
-    KeyDoc {
-        key: "velocity_estimator",
-        unit: "",
-        doc: "band measurement's v: `instantaneous` or `displacement` (between two frames \
-              frame_interval apart, centred on the sample, as a camera)",
-    },
-    KeyDoc {
-        key: "frame_interval",
-        unit: "s",
-        doc: "time between the two frames of the displacement estimator (the paper's camera: \
-              1e-3)",
-    },
-    KeyDoc {
-        key: "warmup_cycles",
-        unit: "cycles",
-        doc: "cycles before measurements start",
-    },
-    KeyDoc {
-        key: "damping",
-        unit: "",
-        doc: "map scene: damping gamma per iteration (v -> v exp(-gamma))",
-    },
-    KeyDoc {
-        key: "kick_probability",
-        unit: "",
-        doc: "map scene: probability p per iteration of a fresh N(0,1) velocity",
-    },
-    KeyDoc {
-        key: "iterations",
-        unit: "",
-        doc: "map scene: number of iterations",
-    },
-];
 
 /// What went wrong with a configuration. Every message names the key and the allowed range.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -577,6 +304,9 @@ impl Params {
             diameter: 1.6e-3,
             density: 7800.0,
             frequency: 50.0,
+            f_star: None,
+            layer_depth: default_layer_depth(),
+            case: None,
             gamma: 20.0,
             restitution: 0.7,
             restitution_wall: None,
@@ -595,11 +325,13 @@ impl Params {
             sidewall_slip: WallSlip::Moving,
             sidewall_spin: SpinCoupling::Physical,
             bottom_spin: SpinCoupling::Physical,
+            polydispersity: 0.0,
+            mass_law: MassLaw::Volume,
             gravity: 9.81,
             tilt_deg: 0.0,
             tilt_azimuth_deg: 0.0,
             box_width: 48.0,
-            box_gap: 1.1,
+            box_gap: Some(1.1),
             box_height: 200.0,
             packing_fraction: None,
             seed: 1,
@@ -687,9 +419,73 @@ impl Params {
                 });
             }
         }
-        table
+        let mut params = table
             .try_into::<Params>()
-            .map_err(|e| ConfigError::Invalid(clean_toml_message(&e.to_string())))
+            .map_err(|e| ConfigError::Invalid(clean_toml_message(&e.to_string())))?;
+        params.resolve_drive(overrides)?;
+        Ok(params)
+    }
+
+    /// The frequency f* gives, Hz: f = f* sqrt(g / (H d)), H = `layer_depth` (Bizon et al.
+    /// 1998; docs/physics.md §9.1).
+    pub fn frequency_of_f_star(&self, f_star: f64) -> f64 {
+        f_star * (self.gravity / (self.layer_depth * self.diameter)).sqrt()
+    }
+
+    /// Make the drive keys agree after `overrides` (docs/physics.md §9.1; the README's "layer"):
+    /// a `case` fixes gamma, f_star and (unless given) cycles; `frequency` given without
+    /// `f_star` unsets f_star; f_star fixes the frequency; a value given explicitly that
+    /// contradicts the panel or f_star is an error. The case label stays only while the
+    /// drive is the panel's.
+    fn resolve_drive(&mut self, overrides: &toml::Table) -> Result<(), ConfigError> {
+        let given = |key: &str| overrides.contains_key(key);
+        if let (true, Some(case)) = (given("case"), self.case) {
+            let info = case.info();
+            let clash = |key: &'static str, value: String, wanted: f64| ConfigError::OutOfRange {
+                key,
+                value,
+                allowed: format!(
+                    "{wanted} with `case` = \"{case}\" (the panel fixes it; leave {key} out or \
+                     drop case)"
+                ),
+            };
+            if given("gamma") && self.gamma != info.gamma {
+                return Err(clash("gamma", self.gamma.shown(), info.gamma));
+            }
+            if given("f_star") && self.f_star != Some(info.f_star) {
+                let v = self.f_star.map_or("unset".into(), |f| f.shown());
+                return Err(clash("f_star", v, info.f_star));
+            }
+            self.gamma = info.gamma;
+            self.f_star = Some(info.f_star);
+            if !given("cycles") {
+                self.cycles = case.cycles();
+            }
+        } else if given("frequency") && !given("f_star") {
+            self.f_star = None;
+        }
+        if let Some(f_star) = self.f_star {
+            let f = self.frequency_of_f_star(f_star);
+            if given("frequency") && (self.frequency - f).abs() > 1e-12 * f.abs() {
+                return Err(ConfigError::OutOfRange {
+                    key: "frequency",
+                    value: self.frequency.shown(),
+                    allowed: format!(
+                        "{f} Hz, what f_star = {f_star} gives (layer_depth = {} d, d = {} m, \
+                         g = {} m/s^2): give one of frequency and f_star",
+                        self.layer_depth, self.diameter, self.gravity
+                    ),
+                });
+            }
+            self.frequency = f;
+        }
+        if let Some(case) = self.case {
+            let info = case.info();
+            if self.gamma != info.gamma || self.f_star != Some(info.f_star) {
+                self.case = None;
+            }
+        }
+        Ok(())
     }
 
     /// The configuration as TOML with units, readable back with `--config`.
@@ -787,190 +583,6 @@ pub fn parse_set(arg: &str) -> Result<(String, toml::Value), ConfigError> {
     Ok((key.to_string(), parsed))
 }
 
-/// Checks shared by every scene; scene-specific checks live with the scenes.
-pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
-    let finite_pos = |key: &'static str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "a finite number > 0"))
-        }
-    };
-    let finite_nonneg = |key: &'static str, v: f64| {
-        if v.is_finite() && v >= 0.0 {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "a finite number >= 0"))
-        }
-    };
-    let restitution = |key: &'static str, v: f64| {
-        if v.is_finite() && v > 0.0 && v <= 1.0 {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "in (0, 1]"))
-        }
-    };
-    let beta = |key: &'static str, v: f64| {
-        if v.is_finite() && (-1.0..=1.0).contains(&v) {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "in [-1, 1]"))
-        }
-    };
-    if p.n == 0 {
-        return Err(out_of_range("n", p.n, "at least 1"));
-    }
-    finite_pos("diameter", p.diameter)?;
-    finite_pos("density", p.density)?;
-    finite_nonneg("frequency", p.frequency)?;
-    finite_nonneg("gamma", p.gamma)?;
-    restitution("restitution", p.restitution)?;
-    if let Some(e) = p.restitution_wall {
-        restitution("restitution_wall", e)?;
-    }
-    finite_nonneg("mu_ball", p.mu_ball)?;
-    finite_nonneg("mu_wall", p.mu_wall)?;
-    if let Some(m) = p.mu_bottom {
-        finite_nonneg("mu_bottom", m)?;
-    }
-    beta("beta0", p.beta0)?;
-    if let Some(b) = p.beta0_wall {
-        beta("beta0_wall", b)?;
-    }
-    finite_nonneg("tc", p.tc)?;
-    finite_nonneg("gravity", p.gravity)?;
-    if !(p.tilt_deg.is_finite() && (0.0..90.0).contains(&p.tilt_deg)) {
-        return Err(out_of_range("tilt_deg", p.tilt_deg, "in [0, 90)"));
-    }
-    if !p.tilt_azimuth_deg.is_finite() {
-        return Err(out_of_range(
-            "tilt_azimuth_deg",
-            p.tilt_azimuth_deg,
-            "a finite angle",
-        ));
-    }
-    if !(p.box_width.is_finite() && (1.0..=BOX_MAX).contains(&p.box_width)) {
-        return Err(out_of_range(
-            "box_width",
-            p.box_width,
-            "a number in [1, 1e6] (diameters)",
-        ));
-    }
-    if !(p.box_gap.is_finite() && (1.0..=BOX_MAX).contains(&p.box_gap)) {
-        return Err(out_of_range(
-            "box_gap",
-            p.box_gap,
-            "a number in [1, 1e6] (diameters): the spheres must fit",
-        ));
-    }
-    if !(p.box_height.is_finite() && (1.0..=BOX_MAX).contains(&p.box_height)) {
-        return Err(out_of_range(
-            "box_height",
-            p.box_height,
-            "a number in [1, 1e6] (diameters)",
-        ));
-    }
-    if let Some(phi) = p.packing_fraction {
-        if !(phi.is_finite() && phi > 0.0 && phi <= 0.5) {
-            return Err(out_of_range("packing_fraction", phi, "in (0, 0.5]"));
-        }
-    }
-    for (key, v) in [
-        ("initial_position", p.initial_position),
-        ("initial_velocity", p.initial_velocity),
-        ("initial_spin", p.initial_spin),
-    ] {
-        if !v.iter().all(|x| x.is_finite()) {
-            return Err(out_of_range(key, format!("{v:?}"), "three finite numbers"));
-        }
-    }
-    finite_nonneg("initial_speed", p.initial_speed)?;
-    finite_nonneg("initial_spin_rms", p.initial_spin_rms)?;
-    if p.cycles == 0 {
-        return Err(out_of_range("cycles", p.cycles, "at least 1"));
-    }
-    if let Some(d) = p.duration {
-        finite_pos("duration", d)?;
-    }
-    finite_nonneg("min_recoil_speed", p.min_recoil_speed)?;
-    finite_pos("max_event_rate", p.max_event_rate)?;
-    if !(p.plate_root_tol.is_finite() && p.plate_root_tol > 0.0 && p.plate_root_tol <= 1e-3) {
-        return Err(out_of_range(
-            "plate_root_tol",
-            p.plate_root_tol,
-            "in (0, 1e-3] drive periods",
-        ));
-    }
-    if !(p.cell_factor.is_finite() && p.cell_factor >= 1.0) {
-        return Err(out_of_range(
-            "cell_factor",
-            p.cell_factor,
-            "a finite number >= 1",
-        ));
-    }
-    if !(p.band_lo.is_finite() && p.band_hi.is_finite() && p.band_lo < p.band_hi) {
-        return Err(out_of_range(
-            "band_lo",
-            p.band_lo,
-            &format!("finite and below band_hi = {}", p.band_hi),
-        ));
-    }
-    if p.phases == 0 {
-        return Err(out_of_range("phases", p.phases, "at least 1"));
-    }
-    if !(p.frame_interval.is_finite() && p.frame_interval > 0.0) {
-        return Err(out_of_range(
-            "frame_interval",
-            p.frame_interval,
-            "a finite number > 0 (seconds)",
-        ));
-    }
-    if p.frequency > 0.0 && p.frame_interval > 1.0 / p.frequency {
-        return Err(out_of_range(
-            "frame_interval",
-            p.frame_interval,
-            &format!("at most one drive period ({} s)", 1.0 / p.frequency),
-        ));
-    }
-    if p.tc_walls == TcWalls::Always && p.tc_scope == TcScope::Pairs {
-        return Err(out_of_range(
-            "tc_walls",
-            "\"always\"",
-            "`window` when tc_scope = \"pairs\" (TC then never touches a wall)",
-        ));
-    }
-    finite_nonneg("damping", p.damping)?;
-    if !(p.kick_probability.is_finite() && p.kick_probability > 0.0 && p.kick_probability <= 1.0) {
-        return Err(out_of_range(
-            "kick_probability",
-            p.kick_probability,
-            "in (0, 1]",
-        ));
-    }
-    if p.iterations == 0 {
-        return Err(out_of_range("iterations", p.iterations, "at least 1"));
-    }
-    // The drive needs gravity to define Gamma, and the velocity law needs it for sqrt(g d).
-    if p.gamma > 0.0 && p.frequency > 0.0 && p.gravity <= 0.0 {
-        return Err(out_of_range(
-            "gravity",
-            p.gravity,
-            "> 0 when the box is driven (gamma > 0)",
-        ));
-    }
-    if p.gamma > 0.0 && p.frequency == 0.0 {
-        return Err(out_of_range("frequency", p.frequency, "> 0 when gamma > 0"));
-    }
-    if p.restitution_law == RestitutionLaw::Velocity && p.gravity <= 0.0 {
-        return Err(out_of_range(
-            "restitution_law",
-            "\"velocity\"",
-            "`constant` when gravity = 0 (the velocity law's scale is sqrt(g d))",
-        ));
-    }
-    Ok(())
-}
-
 /// Unit conversion between SI and the engine's reduced units (length d, mass m, time sqrt(d/g)).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Units {
@@ -1038,6 +650,8 @@ mod tests {
             tc_tangential_bottom: Some(TcTangential::Walton),
             packing_fraction: Some(0.1),
             duration: Some(2.0),
+            f_star: Some(0.75),
+            case: Some(LayerCase::H),
             ..Params::paper()
         };
         let t = p.to_table();
@@ -1093,7 +707,7 @@ mod tests {
         bad(|p| p.beta0 = -2.0, "beta0");
         bad(|p| p.mu_wall = -0.1, "mu_wall");
         bad(|p| p.diameter = f64::NAN, "diameter");
-        bad(|p| p.box_gap = 0.9, "box_gap");
+        bad(|p| p.box_gap = Some(0.9), "box_gap");
         bad(|p| p.gamma = -1.0, "gamma");
         bad(|p| p.cycles = 0, "cycles");
         bad(|p| p.gravity = f64::INFINITY, "gravity");

@@ -1,0 +1,149 @@
+//! The `layer` scene (Bizon et al. 1998's 3-D layer, docs/physics.md §9) on reduced layers that
+//! keep the full layer's depth (6 spheres per d^2): the code's set-up, the books of a driven
+//! run (energy ledger, overlaps, escapes), determinism and the settled depth of a bed at rest.
+
+mod common;
+
+use common::{options, run_ok, setup, OnObserve};
+use sidewall::config::LayerCase;
+use sidewall::engine::Drive;
+use sidewall::run::{run_sim, Observation};
+
+/// A reduced layer of `n` spheres at the full layer's 6 spheres per d^2.
+fn reduced(n: usize) -> [String; 2] {
+    let side = (n as f64 / 6.0).sqrt();
+    [format!("n={n}"), format!("box_width={side}")]
+}
+
+fn sets<'a>(base: &'a [String], more: &[&'a str]) -> Vec<&'a str> {
+    base.iter()
+        .map(String::as_str)
+        .chain(more.iter().copied())
+        .collect()
+}
+
+#[test]
+fn the_layer_is_the_1998_set_up() {
+    let s = setup("layer", &[]);
+    let p = &s.params;
+    assert_eq!(p.case, Some(LayerCase::H));
+    assert_eq!((p.n, p.gamma, p.f_star), (60_000, 7.0, Some(0.75)));
+    assert_eq!(p.cycles, 308);
+    // f* = f sqrt(H/g), H = 5.42 d.
+    let f_star = p.frequency * (5.42 * p.diameter / p.gravity).sqrt();
+    assert!((f_star - 0.75).abs() < 1e-12);
+    let c = &s.world.container;
+    assert_eq!(c.drive, Drive::Plate);
+    assert_eq!((c.width, c.gap), (100.0, 100.0));
+    // The lid: 49.998 cells of d / 0.95 above the plate's lowest position, at rest.
+    assert!((c.lid_level(0.3) - (49.998 / 0.95 - c.amp)).abs() < 1e-12);
+    assert_eq!(c.lid_level(0.3), c.lid_level(-0.7));
+    // A = Gamma g / omega^2 in d.
+    assert!((c.amp - 7.0 / (c.omega * c.omega)).abs() < 1e-12);
+    // TC off, e = 0.7 with the velocity law, mu = 0.5 everywhere, beta0 = 0.35.
+    assert_eq!(s.world.tc.tc, 0.0);
+    for m in [s.world.ball, s.world.wall, s.world.bottom] {
+        assert_eq!((m.restitution.e_min, m.mu, m.beta0), (0.7, 0.5, 0.35));
+    }
+    // 1 % polydispersity: diameters uniform in [0.99, 1.01], mean 1, std 0.01/sqrt(3).
+    let d: Vec<f64> = s.radii.iter().map(|r| 2.0 * r).collect();
+    assert!(d.iter().all(|&d| (0.99..=1.01).contains(&d)));
+    let mean = d.iter().sum::<f64>() / d.len() as f64;
+    let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt();
+    assert!((mean - 1.0).abs() < 1e-4, "mean diameter {mean}");
+    assert!((sd / (0.01 / 3f64.sqrt()) - 1.0).abs() < 0.02, "sd {sd}");
+    // The fresh start: at rest across, no spin, v_z summing to zero; above the plate.
+    assert!(s
+        .initial
+        .iter()
+        .all(|b| b.v.x == 0.0 && b.v.y == 0.0 && b.w == glam::DVec3::ZERO));
+    let sum_vz: f64 = s.initial.iter().map(|b| b.v.z).sum();
+    assert!(sum_vz.abs() < 1e-12, "{sum_vz}");
+    let lowest = s
+        .initial
+        .iter()
+        .map(|b| b.r.z)
+        .fold(f64::INFINITY, f64::min);
+    assert!((0.55..0.6).contains(&lowest), "{lowest}");
+}
+
+#[test]
+fn panels_set_the_drive_and_a_drive_by_hand_drops_the_panel() {
+    let s = setup("layer", &["case=a"]);
+    assert_eq!(s.params.case, Some(LayerCase::A));
+    assert_eq!((s.params.gamma, s.params.f_star), (3.0, Some(0.27)));
+    assert_eq!(s.params.cycles, 684);
+    let s = setup("layer", &["case=a", "cycles=10"]);
+    assert_eq!(s.params.cycles, 10);
+    let s = setup("layer", &["gamma=5.5"]);
+    assert_eq!(s.params.case, None);
+    assert_eq!(s.params.f_star, Some(0.75));
+    let s = setup("layer", &["frequency=30"]);
+    assert_eq!((s.params.case, s.params.f_star), (None, None));
+    assert_eq!(s.params.frequency, 30.0);
+}
+
+#[test]
+fn a_small_layer_keeps_its_books() {
+    let base = reduced(1000);
+    let s = setup("layer", &sets(&base, &["cycles=2"]));
+    let summary = run_ok(&s, &options(2.0 / s.params.frequency, 0.0), &mut []);
+    assert_eq!(summary.escapes, 0);
+    assert!(summary.min_gap_d > -1e-9, "overlap {}", summary.min_gap_d);
+    assert!(summary.energy_ledger_max_rel_error < 1e-9);
+    // Every ball collides, mostly with other balls; the lid is out of reach.
+    let e = &summary.events;
+    assert!(e.ball_ball > 20 * 1000, "{e:?}");
+    assert!(
+        e.ball_bottom > 1000 && e.ball_sidewall > 0 && e.ball_endwall > 0,
+        "{e:?}"
+    );
+    assert_eq!(e.ball_lid, 0);
+    // Deterministic for a fixed seed.
+    let again = run_ok(&s, &options(2.0 / s.params.frequency, 0.0), &mut []);
+    assert_eq!(summary.without_timings(), again.without_timings());
+}
+
+/// A bed of 2000 spheres at rest on a static plate settles to the layer's depth H = 5.42 d:
+/// its bulk packing fraction is that of a random packing of frictional spheres. TC (contact
+/// time 5e-4 s, 0.05 sqrt(d/g)) keeps the resting contacts from an inelastic collapse, which
+/// the event-driven model cannot pass without it (docs/physics.md §9.3).
+#[test]
+#[ignore = "seconds in release: CI runs it"]
+fn a_bed_at_rest_settles_to_the_layer_depth() {
+    let base = reduced(2000);
+    let s = setup("layer", &sets(&base, &["gamma=0", "tc=5e-4"]));
+    let side = s.world.container.width;
+    let mut heights = Vec::new();
+    let mut last = OnObserve(|obs: &Observation<'_>| {
+        heights = obs.states.iter().map(|b| b.r.z).collect();
+    });
+    let mut sim = s.simulation().unwrap();
+    // Settled after about 1 s (100 sqrt(d/g)): the packing fraction stays within 0.001 from
+    // 1.2 s to 2.4 s.
+    let summary = run_sim(
+        &s,
+        &mut sim,
+        None,
+        &options(1.2, 10.0),
+        &mut [&mut last],
+        None,
+    );
+    assert!(summary.error.is_none(), "{:?}", summary.error);
+    assert_eq!(heights.len(), 2000);
+    // Bulk packing fraction between 1.5 d above the plate and 1.5 d below the free surface.
+    let mut z = heights.clone();
+    z.sort_by(f64::total_cmp);
+    let top = z[(0.98 * z.len() as f64) as usize];
+    let (lo, hi) = (1.5, top - 1.5);
+    let inside = z.iter().filter(|&&h| h >= lo && h < hi).count();
+    let phi = inside as f64 * std::f64::consts::PI / 6.0 / (side * side * (hi - lo));
+    // Between random loose (0.55) and random close packing (0.64).
+    assert!((0.55..0.64).contains(&phi), "bulk packing fraction {phi}");
+    let depth = 2000.0 * std::f64::consts::PI / 6.0 / (side * side * phi);
+    eprintln!("bed at rest: bulk packing fraction {phi:.4}, depth {depth:.3} d (H = 5.42 d)");
+    assert!(
+        (depth / 5.42 - 1.0).abs() < 0.08,
+        "depth {depth} d at packing {phi}"
+    );
+}
