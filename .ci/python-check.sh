@@ -4,7 +4,8 @@
 # Makes (or reuses) a venv at $HOME/.cache/sidewall-venv with examples/requirements.txt
 # (reinstalled only when that file changes: its hash is kept in the venv), records a
 # 300-cycle monolayer run into a temporary directory and runs
-# examples/analyze_recording.py --check on it. Exits non-zero on any failure.
+# examples/analyze_recording.py --check on it, then checks a reduced layer's trajectory export
+# with examples/check_trajectory.py. Exits non-zero on any failure.
 set -euo pipefail
 
 if [ $# -ne 1 ]; then
@@ -45,4 +46,9 @@ trap 'rm -rf "$tmp"' EXIT
 "$bin" run monolayer --cycles 300 --quiet --force --out "$tmp/mono.rrd" --summary "$tmp/mono.json"
 MPLBACKEND=Agg "$venv/bin/python" examples/analyze_recording.py \
   "$tmp/mono.rrd" "$tmp/mono.json" --plot "$tmp/mono.png" --check
+# The benchmark's trajectory export of a reduced layer, read with numpy (allow_pickle=False) and
+# its pattern metrics recomputed independently.
+"$bin" run layer --set n=1000 --set box_width=12.91 --cycles 6 --no-record --quiet --force \
+  --npz "$tmp/layer.npz" --npz-cycles 4 --summary "$tmp/layer.json"
+"$venv/bin/python" examples/check_trajectory.py "$tmp/layer.npz" "$tmp/layer.json"
 echo "python check took $(( $(date +%s) - start )) s"

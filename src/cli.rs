@@ -11,9 +11,9 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::config::{parse_set, read_scene_file, ConfigError};
 use crate::output::{check_output, create_dir, OutputError};
-use crate::plan::{self, Checkpointing, PlanError, RunLength, RunPlan, Start};
+use crate::plan::{self, Checkpointing, PlanError, RunLength, RunPlan, Start, TrajectoryPlan};
 use crate::record::RecordConfig;
-use crate::scene::{self, Setup};
+use crate::scene::{self, SceneKind, Setup};
 use crate::sweep::{self, ExecOptions, Shard, SweepError, SweepSpec, Vary};
 
 #[derive(Debug, Parser)]
@@ -43,6 +43,9 @@ pub enum Command {
     Merge(MergeArgs),
     /// Rerun the paper (van Zon et al. 2004): Figs. 1-4, results.json/csv and report.md.
     Reproduce(ReproduceArgs),
+    /// The 1998 paper's Fig. 1: layer runs of its panels to their settled cycles, exported,
+    /// reported beside the published panels (resumable: a second call continues).
+    Patterns(PatternsArgs),
     /// Speed against error: each scene and accuracy knob, as a table.
     Bench(BenchArgs),
     /// Write the viewer layouts (blueprints) of the scenes as .rbl files.
@@ -70,9 +73,10 @@ pub struct OutputArgs {
         allow_negative_numbers = true
     )]
     pub frame_rate: f64,
-    /// Log every collision (`all`) or none (`none`).
-    #[arg(long, value_enum, default_value_t = LogEvents::All)]
-    pub log_events: LogEvents,
+    /// Log every collision (`all`) or none (`none`) [default: all; layer: none, its
+    /// collisions are billions].
+    #[arg(long, value_enum)]
+    pub log_events: Option<LogEvents>,
     /// Also stream to a running Rerun viewer (default address, or ADDR / URL).
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "")]
     pub connect: Option<String>,
@@ -86,6 +90,13 @@ pub struct OutputArgs {
     /// Checkpoint file (default: recordings/SCENE-seedSEED.ckpt.toml).
     #[arg(long, value_name = "PATH")]
     pub checkpoint: Option<PathBuf>,
+    /// Layer: write the benchmark's trajectory (NPZ, 32 phases per cycle) of the run's last
+    /// cycles here (a resumed run continues it when given the same path).
+    #[arg(long, value_name = "PATH.npz")]
+    pub npz: Option<PathBuf>,
+    /// Cycles of the trajectory export (default: the panel's, 4 or 8; else 4).
+    #[arg(long, value_name = "K", requires = "npz")]
+    pub npz_cycles: Option<u64>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -254,17 +265,37 @@ fn job(
     } else {
         None
     };
+    let trajectory = match &o.npz {
+        Some(p) => {
+            let cycles = o
+                .npz_cycles
+                .unwrap_or_else(|| plan::default_window_cycles(&setup));
+            if cycles == 0 {
+                return Err(CliError::Invalid(
+                    "--npz-cycles 0: must be at least 1".into(),
+                ));
+            }
+            Some(TrajectoryPlan {
+                path: files.file(Some(p), "npz")?,
+                cycles,
+            })
+        }
+        None => None,
+    };
     let record = (recording.is_some() || o.connect.is_some()).then(|| RecordConfig {
         out: recording.clone(),
         connect: o.connect.clone(),
         frame_rate: o.frame_rate,
-        log_events: o.log_events == LogEvents::All,
+        log_events: o
+            .log_events
+            .map_or(setup.kind != SceneKind::Layer, |l| l == LogEvents::All),
         ..RecordConfig::default()
     });
     let plan = RunPlan {
         start,
         record,
         checkpoint,
+        trajectory,
         summarize_measurement: true,
         progress: !o.quiet && std::io::stderr().is_terminal(),
         stop,
@@ -482,4 +513,82 @@ pub struct BenchArgs {
     /// Short runs (a smoke test; the numbers are noisier).
     #[arg(long)]
     pub quick: bool,
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct PatternsArgs {
+    /// Panels, comma-separated (a, b, cd, e, f, g, h; default all).
+    #[arg(long = "case", value_name = "X,...")]
+    pub cases: Option<String>,
+    /// Output directory (a second call with the same directory continues).
+    #[arg(long, value_name = "DIR", default_value = "recordings/patterns")]
+    pub out: PathBuf,
+    /// Cases run at once, one core each (default: the available cores).
+    #[arg(long, short)]
+    pub jobs: Option<usize>,
+    /// Override a key of every case (TOML value): a reduced layer keeps the depth at 6 spheres
+    /// per d^2 (`--set n=4000 --set box_width=25.82`); `cycles` shortens the runs.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Checkpoint every N cycles.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub checkpoint_every: u64,
+    /// Also record each case (one .rrd per call that runs it, in the case's directory).
+    #[arg(long)]
+    pub record: bool,
+    /// Only write the report, montage and manifest from the cases done in DIR (the merge of a
+    /// cluster array's tasks).
+    #[arg(long, conflicts_with_all = ["cases", "set", "record"])]
+    pub report: bool,
+}
+
+impl PatternsArgs {
+    /// The spec: the cases parsed and named in Fig. 1's order, every override parsed.
+    pub fn spec(&self, stop: Arc<AtomicBool>) -> Result<crate::patterns::PatternsSpec, CliError> {
+        use crate::config::LayerCase;
+        let cases = match &self.cases {
+            None => LayerCase::ALL.to_vec(),
+            Some(list) => {
+                let mut v = Vec::new();
+                for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+                    let c = LayerCase::from_name(name).ok_or_else(|| {
+                        CliError::Invalid(format!(
+                            "--case {name}: not a panel; the panels are a, b, cd, e, f, g, h"
+                        ))
+                    })?;
+                    if !v.contains(&c) {
+                        v.push(c);
+                    }
+                }
+                if v.is_empty() {
+                    return Err(CliError::Invalid("--case: no panel given".into()));
+                }
+                v
+            }
+        };
+        if self.checkpoint_every == 0 {
+            return Err(CliError::Invalid(
+                "--checkpoint-every 0: the cases run for hours; checkpoints are how they resume"
+                    .into(),
+            ));
+        }
+        let sets = self
+            .set
+            .iter()
+            .map(|s| parse_set(s))
+            .collect::<Result<Vec<_>, _>>()?;
+        let jobs = match jobs(self.jobs)? {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        };
+        Ok(crate::patterns::PatternsSpec {
+            cases,
+            sets,
+            out: self.out.clone(),
+            jobs,
+            checkpoint_every: self.checkpoint_every,
+            record: self.record,
+            stop,
+        })
+    }
 }

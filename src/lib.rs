@@ -4,7 +4,7 @@
 //! Layers, from the bottom up: [`physics`] (one contact), [`predict`] (times of impact),
 //! [`engine`] (state, event loop, ledger), [`config`] and [`scene`] (parameters, units, named
 //! set-ups), [`run`] (schedule, observers, summary), [`analysis`] (distributions, fits, error
-//! bars) and [`map`] (the paper's map model), [`record`] (Rerun recordings), [`checkpoint`];
+//! bars) and [`map`] (the paper's map model), [`pattern`] (the layer's patterns), [`record`] (Rerun recordings), [`checkpoint`];
 //! then [`plan`], the composition root that wires a run's observers, and what uses it:
 //! [`sweep`], [`bench`], [`reproduce`] and the command line ([`cli`], [`output`]). The engine
 //! does no I/O; everything it does leaves through sinks and observers. The model and the
@@ -19,6 +19,8 @@ pub mod engine;
 pub mod map;
 pub mod numeric;
 pub mod output;
+pub mod pattern;
+pub mod patterns;
 pub mod physics;
 pub mod plan;
 pub mod predict;
@@ -27,3 +29,4 @@ pub mod reproduce;
 pub mod run;
 pub mod scene;
 pub mod sweep;
+pub mod trajectory;

@@ -80,6 +80,33 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                 return Ok(ExitCode::from(130));
             }
         }
+        Command::Patterns(args) => {
+            if args.report {
+                sidewall::patterns::write_report(&args.out)
+                    .map_err(anyhow::Error::msg)
+                    .with_context(|| format!("writing the report of {}", args.out.display()))?;
+                eprintln!(
+                    "patterns: report, montage and manifest in {}",
+                    args.out.display()
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+            let spec = args.spec(stop_flag()?)?;
+            let outcome = sidewall::patterns::run(&spec, &|m: &str| eprintln!("{m}"))?;
+            eprintln!(
+                "patterns: {} done, {} interrupted, {} failed; report in {}",
+                outcome.done.len(),
+                outcome.interrupted.len(),
+                outcome.failed.len(),
+                spec.out.join("report.md").display()
+            );
+            if !outcome.failed.is_empty() {
+                return Ok(ExitCode::FAILURE);
+            }
+            if !outcome.interrupted.is_empty() || spec.stop.load(Ordering::Relaxed) {
+                return Ok(ExitCode::from(130));
+            }
+        }
         Command::Bench(args) => {
             let rows = sidewall::bench::bench(args.quick, |r| eprintln!("{}", r.progress_line()))?;
             print_out(&if args.json {

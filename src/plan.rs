@@ -15,10 +15,12 @@ use std::sync::Arc;
 use crate::analysis::{AnalysisError, MeasureOptions, Measurement, MeasurementResult};
 use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::config::ConfigError;
-use crate::engine::{SimError, Simulation};
-use crate::record::{RecordConfig, RecordError, RecordStats, Recorder};
-use crate::run::{run_sim, Observer, RunOptions, Schedule, Summary};
+use crate::engine::{SimError, SimTime, Simulation};
+use crate::pattern::PatternWatch;
+use crate::record::{FrameSchedule, RecordConfig, RecordError, RecordStats, Recorder};
+use crate::run::{run_sim, Observation, Observer, RunOptions, Schedule, Summary};
 use crate::scene::{SceneKind, Setup};
+use crate::trajectory::{TrajectoryError, TrajectoryExport};
 
 /// How long a run goes, as asked for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,6 +106,20 @@ pub enum Start {
     },
 }
 
+/// The benchmark's trajectory export of a layer run's last cycles (docs/physics.md §9.5).
+#[derive(Debug, Clone)]
+pub struct TrajectoryPlan {
+    pub path: PathBuf,
+    /// The run's last this many cycles.
+    pub cycles: u64,
+}
+
+/// The cycles a layer run's patterns and export cover by default: the panel's export cycles
+/// (4 or 8), else 4.
+pub fn default_window_cycles(setup: &Setup) -> u64 {
+    setup.params.case.map_or(4, |c| c.info().export_cycles)
+}
+
 /// Checkpoints: where, and how often.
 #[derive(Debug, Clone)]
 pub struct Checkpointing {
@@ -122,6 +138,8 @@ pub struct RunPlan {
     pub checkpoint: Option<Checkpointing>,
     /// The paper's band measurement (monolayer scenes), with these options.
     pub measure: Option<MeasureOptions>,
+    /// The benchmark's trajectory export (layer scenes; the run must end on a cycle).
+    pub trajectory: Option<TrajectoryPlan>,
     /// Frames per simulated second delivered to observers when nothing records (a recording
     /// sets its own, [`RecordConfig::frame_rate`]); 0: none.
     pub frame_rate: f64,
@@ -144,6 +162,7 @@ impl RunPlan {
             record: None,
             checkpoint: None,
             measure: None,
+            trajectory: None,
             frame_rate: 0.0,
             summarize_measurement: false,
             progress: false,
@@ -176,6 +195,10 @@ pub enum PlanError {
     Config(#[from] ConfigError),
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
+    #[error("--npz: {0}")]
+    TrajectoryPlan(String),
     #[error("cannot restore {name} from the checkpoint: {message}")]
     Restore { name: String, message: String },
     #[error("{path}: the checkpoint is at t = {now_s} s, already at or past the requested end {end_s} s")]
@@ -239,6 +262,10 @@ pub struct Executed {
     /// How recording went, when the plan recorded. An error here leaves the summary valid: the
     /// run itself went to its end.
     pub recording: Option<Result<RecordStats, RecordError>>,
+    /// The layer's patterns (their summary is also in `summary.patterns`).
+    pub patterns: Option<PatternWatch>,
+    /// Whether the trajectory export was written (the run reached its end).
+    pub trajectory_written: bool,
 }
 
 /// Run `plan`. `extra` observers (a bench's stopwatch, a trace) watch the run before the
@@ -251,11 +278,28 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
         record,
         checkpoint,
         measure,
+        trajectory,
         frame_rate,
         summarize_measurement,
         progress,
         stop,
     } = plan;
+    let end_cycle = match length {
+        RunLength::Cycles(c) => Some(c),
+        RunLength::Seconds(_) => None,
+    };
+    let layer = setup.kind == SceneKind::Layer;
+    if let (Some(_), None) = (&trajectory, end_cycle) {
+        return Err(PlanError::TrajectoryPlan(
+            "the export covers whole cycles: give the run's length in cycles (--cycles)".into(),
+        ));
+    }
+    if trajectory.is_some() && !layer {
+        return Err(PlanError::TrajectoryPlan(format!(
+            "the benchmark's trajectory is a `layer` export, not one of scene `{}`",
+            setup.scene
+        )));
+    }
     let (mut sim, schedule, restore) = match start {
         Start::Fresh => (setup.simulation()?, None, None),
         Start::Resume {
@@ -264,6 +308,23 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
             observers,
         } => (*sim, Some(*schedule), Some(observers)),
     };
+    let end = end_cycle.unwrap_or_else(|| length.cycles(setup.params.frequency));
+    let window = trajectory
+        .as_ref()
+        .map_or_else(|| default_window_cycles(&setup), |t| t.cycles)
+        .min(end);
+    // The layer records its samples: one frame per cycle while it settles, every phase in the
+    // window (docs/physics.md §9.4).
+    let record = record.map(|cfg| match layer {
+        true => RecordConfig {
+            frames: FrameSchedule::Phases {
+                dense_from_cycle: end - window,
+            },
+            frame_rate: 0.0,
+            ..cfg
+        },
+        false => cfg,
+    });
     let mut recorder = record
         .as_ref()
         .map(|cfg| Recorder::start(&setup, cfg))
@@ -271,11 +332,15 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
     let mut measurement = measure
         .map(|opts| Measurement::new(&setup, &opts))
         .transpose()?;
+    let mut patterns = layer.then(|| PatternWatch::new(&setup, end, window));
+    let mut export = trajectory
+        .as_ref()
+        .map(|t| TrajectoryExport::new(&setup, &t.path, end, t.cycles, checkpoint.is_some()));
     let duration_s = length.seconds(setup.params.frequency);
     let opts = RunOptions {
         duration_s,
         frame_rate: record.as_ref().map_or(frame_rate, |r| r.frame_rate),
-        samples: measurement.is_some(),
+        samples: measurement.is_some() || patterns.is_some() || export.is_some(),
         progress,
         stop,
         checkpoint_every: checkpoint.as_ref().map_or(0, |c| c.every),
@@ -293,6 +358,12 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
     }
     if let Some(m) = measurement.as_mut() {
         observers.push(m);
+    }
+    if let Some(p) = patterns.as_mut() {
+        observers.push(p);
+    }
+    if let Some(e) = export.as_mut() {
+        observers.push(e);
     }
     if let Some(states) = &restore {
         for ob in observers.iter_mut() {
@@ -329,6 +400,45 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
         Some(&mut write_checkpoint),
     );
     drop(observers);
+    // The run's end (phase 0 of its last cycle) closes the layer's window; the run's samples
+    // leave it to what follows.
+    let reached_end = summary.error.is_none()
+        && !summary.interrupted
+        && end_cycle.is_some_and(|c| sim.time() == SimTime { cycle: c, tau: 0.0 });
+    let mut trajectory_written = false;
+    if reached_end && (patterns.is_some() || export.is_some()) {
+        let mut states = Vec::with_capacity(sim.len());
+        sim.snapshot(&mut states);
+        let time = sim.time();
+        let obs = Observation {
+            time,
+            time_s: time.absolute(setup.world.period) * setup.units.time,
+            frame: false,
+            phase: Some(0),
+            states: &states,
+            stats: sim.stats(),
+            displacement: None,
+        };
+        if let Some(p) = patterns.as_mut() {
+            p.end(&obs);
+        }
+        if let Some(r) = recorder.as_mut() {
+            r.observe(&obs);
+        }
+        if let Some(e) = export.as_mut() {
+            match e.end(&obs) {
+                Ok(()) => trajectory_written = true,
+                Err(err) => summary.error = Some(err.to_string()),
+            }
+        }
+    }
+    drop(export);
+    if let Some(p) = &patterns {
+        summary.patterns = p.summary().map(|s| {
+            serde_json::to_value(s)
+                .unwrap_or_else(|e| serde_json::json!({ "error": e.to_string() }))
+        });
+    }
     let measurement = measurement.map(Measurement::into_result);
     if let (Some(m), true) = (&measurement, summarize_measurement) {
         // Too few samples (a short run, or one still in its warm-up) is not an error of the run.
@@ -347,5 +457,7 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
         summary,
         measurement,
         recording,
+        patterns,
+        trajectory_written,
     })
 }

@@ -248,6 +248,9 @@ pub struct Summary {
     /// The band measurement (`analysis::MeasurementSummary`), for scenes that measure.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub measurement: Option<serde_json::Value>,
+    /// The layer's patterns (`pattern::PatternSummary`), for the layer scene.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub patterns: Option<serde_json::Value>,
     /// The live stream to a viewer, when one was asked for (`--connect`).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub live_stream: Option<LiveStream>,
@@ -676,6 +679,7 @@ pub fn run_sim(
         },
         final_state,
         measurement: None,
+        patterns: None,
         live_stream: None,
     }
 }

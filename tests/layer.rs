@@ -147,3 +147,137 @@ fn a_bed_at_rest_settles_to_the_layer_depth() {
         "depth {depth} d at packing {phi}"
     );
 }
+
+mod export {
+    use std::sync::atomic::Ordering;
+
+    use super::*;
+    use sidewall::plan::{self, execute, Checkpointing, RunLength, RunPlan, Start, TrajectoryPlan};
+    use sidewall::run::Observer;
+    use sidewall::trajectory;
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("sidewall-layer-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// Every sample of the run's last cycles, as the engine had them.
+    #[derive(Default)]
+    struct Samples(Vec<(u64, u32, Vec<[f64; 9]>)>);
+
+    impl Observer for Samples {
+        fn observe(&mut self, obs: &Observation<'_>) {
+            if let Some(j) = obs.phase {
+                let s = obs.states.iter().map(|b| {
+                    [
+                        b.r.x, b.r.y, b.r.z, b.v.x, b.v.y, b.v.z, b.w.x, b.w.y, b.w.z,
+                    ]
+                });
+                self.0.push((obs.time.cycle, j, s.collect()));
+            }
+        }
+    }
+
+    /// The NPZ holds exactly the states the run had at the 32 phases of its last 2 cycles, the
+    /// endpoint, the plate and the collision counts between frames; a run killed in the window
+    /// and resumed from its checkpoint writes the same arrays.
+    #[test]
+    fn the_trajectory_round_trips_and_survives_a_resume() {
+        let base = reduced(300);
+        let s = setup("layer", &sets(&base, &[]));
+        let d = dir("export");
+        let path = d.join("t.npz");
+        let mut samples = Samples::default();
+        let plan = RunPlan {
+            trajectory: Some(TrajectoryPlan {
+                path: path.clone(),
+                cycles: 2,
+            }),
+            ..RunPlan::new(s.clone(), RunLength::Cycles(3))
+        };
+        let done = execute(plan, &mut [&mut samples]).unwrap();
+        assert!(done.trajectory_written && done.summary.error.is_none());
+        let t = trajectory::read(&path).unwrap();
+        let n = 300u64;
+        let (shape, pos) = t.get("positions").unwrap();
+        assert_eq!(shape, [65, n, 3]);
+        let (_, vel) = t.get("velocities").unwrap();
+        let (_, spin) = t.get("angular_velocities").unwrap();
+        // Frames 0..63 are the samples of cycles 1 and 2.
+        let window: Vec<_> = samples.0.iter().filter(|(c, _, _)| *c >= 1).collect();
+        assert_eq!(window.len(), 64);
+        for (k, (_, j, states)) in window.iter().enumerate() {
+            assert_eq!(*j as usize, k % 32);
+            for (i, b) in states.iter().enumerate() {
+                let at = (k * n as usize + i) * 3;
+                assert_eq!(&pos[at..at + 3], &b[0..3]);
+                assert_eq!(&vel[at..at + 3], &b[3..6]);
+                assert_eq!(&spin[at..at + 3], &b[6..9]);
+            }
+        }
+        let (_, phase) = t.get("drive_phase").unwrap();
+        assert_eq!(phase[0], 0.0);
+        assert_eq!(phase[33], 1.0 / 32.0);
+        assert_eq!(phase[64], 0.0);
+        let (_, time) = t.get("time").unwrap();
+        let period = s.world.period;
+        assert!((time[64] - time[0] - 2.0 * period).abs() < 1e-12);
+        let (_, z) = t.get("plate_z").unwrap();
+        let (_, vz) = t.get("plate_vz").unwrap();
+        let c = s.world.container;
+        assert!(z[0].abs() < 1e-12 && (vz[0] - c.amp * c.omega).abs() < 1e-12);
+        assert!((z[8] - c.amp).abs() < 1e-12, "a quarter cycle up: {}", z[8]);
+        let (_, diam) = t.get("diameters").unwrap();
+        assert_eq!(diam, s.radii.iter().map(|r| 2.0 * r).collect::<Vec<_>>());
+        // Counts between frames add up to the window's collisions of each kind.
+        assert_eq!(t.collision_counts.len(), 64 * 3);
+        assert!(t.collision_counts.iter().all(|&c| c >= 0));
+        let bb: i64 = t.collision_counts.iter().step_by(3).sum();
+        assert!(bb > 0);
+        assert!(done.summary.patterns.is_some());
+
+        // Killed at the start of cycle 2 (in the window) right after its checkpoint, resumed.
+        let path2 = d.join("t2.npz");
+        let ckpt = d.join("c.toml");
+        struct StopAt(std::sync::Arc<std::sync::atomic::AtomicBool>);
+        impl Observer for StopAt {
+            fn observe(&mut self, obs: &Observation<'_>) {
+                if obs.time.cycle == 2 && obs.phase == Some(0) {
+                    self.0.store(true, Ordering::Relaxed);
+                }
+            }
+        }
+        let first = RunPlan {
+            trajectory: Some(TrajectoryPlan {
+                path: path2.clone(),
+                cycles: 2,
+            }),
+            checkpoint: Some(Checkpointing {
+                path: ckpt.clone(),
+                every: 1,
+            }),
+            ..RunPlan::new(s.clone(), RunLength::Cycles(3))
+        };
+        let mut stop = StopAt(first.stop.clone());
+        let part = execute(first, &mut [&mut stop]).unwrap();
+        assert!(part.summary.interrupted && !part.trajectory_written);
+        assert!(!path2.exists());
+        let (s2, start, length) = plan::resume(&ckpt, None, None, 0.0).unwrap();
+        assert!(matches!(start, Start::Resume { .. }));
+        let second = RunPlan {
+            start,
+            trajectory: Some(TrajectoryPlan {
+                path: path2.clone(),
+                cycles: 2,
+            }),
+            ..RunPlan::new(s2, length)
+        };
+        let rest = execute(second, &mut []).unwrap();
+        assert!(rest.trajectory_written, "{:?}", rest.summary.error);
+        assert_eq!(trajectory::read(&path2).unwrap(), t);
+        assert_eq!(rest.summary.patterns, done.summary.patterns);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

@@ -296,7 +296,8 @@ fn layout(kind: SceneKind, world: &World, length: f64, ball: [f64; 3]) -> Node {
             ],
             &[1.0, 1.3],
         ),
-        SceneKind::Monolayer | SceneKind::Cooling | SceneKind::Layer | SceneKind::Map => vertical(
+        SceneKind::Layer => layer_layout(world, length),
+        SceneKind::Monolayer | SceneKind::Cooling | SceneKind::Map => vertical(
             vec![
                 horizontal(
                     vec![
@@ -338,6 +339,65 @@ fn layout(kind: SceneKind, world: &World, length: f64, ball: [f64; 3]) -> Node {
             &[1.35, 1.0],
         ),
     }
+}
+
+/// The 1998 layer: the surface seen from above (the pattern) beside the layer in 3-D, the
+/// pattern metrics and the collision counts below them.
+fn layer_layout(world: &World, length: f64) -> Node {
+    let c = &world.container;
+    let side = c.width.max(c.gap);
+    // From the front and above, the whole box bottom in view with a margin.
+    let layer3d = box_view(
+        "The layer (colour: height above the plate)",
+        "/box",
+        [0.5 * c.width, 0.5 * c.gap, 2.0],
+        [0.0, -1.05 * side, 0.85 * side],
+        length,
+    );
+    horizontal(
+        vec![
+            vertical(
+                vec![
+                    view(
+                        "2D",
+                        "Top view: the smoothed surface above the plate (x right, y up)",
+                        &format!("/{}", paths::HEIGHT),
+                        &["$origin/**"],
+                    ),
+                    view(
+                        "TimeSeries",
+                        "Pattern: contrast and dominant wavelength (d)",
+                        &format!("/{}", paths::PATTERN),
+                        &["$origin/contrast", "$origin/wavelength"],
+                    )
+                    .with_property("PlotLegend", legend(Corner2D::LeftTop)),
+                    view(
+                        "TimeSeries",
+                        "Pattern: angular orders Q2 (stripes), Q4 (squares), Q6 (hexagons)",
+                        &format!("/{}", paths::PATTERN),
+                        &["$origin/q2", "$origin/q4", "$origin/q6"],
+                    )
+                    .with_property("PlotLegend", legend(Corner2D::LeftTop)),
+                ],
+                &[1.6, 0.8, 0.8],
+            ),
+            vertical(
+                vec![
+                    layer3d,
+                    view(
+                        "TimeSeries",
+                        "Collisions (cumulative)",
+                        &format!("/{}", paths::COUNTS),
+                        &["$origin/**"],
+                    )
+                    .with_property("PlotLegend", legend(Corner2D::LeftTop)),
+                    text_tabs(),
+                ],
+                &[1.6, 0.8, 0.8],
+            ),
+        ],
+        &[1.0, 1.1],
+    )
 }
 
 /// The blueprint messages of scene `scene` (of `kind`, framed for `world`), with the

@@ -19,9 +19,12 @@ use rerun::{
 };
 
 use super::histogram::{BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
+use super::layer::{height_colour, LayerView};
 use super::live::LiveSink;
 use super::sink::RrdFileSink;
-use super::{paths, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE};
+use super::{
+    paths, FrameSchedule, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE,
+};
 use super::{SpareSenders, Summary, HISTOGRAM_INTERVAL_S, SPIN_EVERY};
 use crate::analysis::Band;
 use crate::engine::{CollisionKind, CollisionRecord, Container, WallId, World};
@@ -215,6 +218,11 @@ struct Logger {
     description: String,
     single: bool,
     plate: bool,
+    /// The layer's images and pattern series (its balls are coloured by height, its box is at
+    /// rest and its plate moves).
+    layer: Option<LayerView>,
+    /// Each ball's radius, m (drawn per ball when the balls differ).
+    radii: Vec<f32>,
     radius: f32,
     /// Speed that maps to the top of the colour scale, m/s.
     v_ref: f32,
@@ -285,9 +293,16 @@ impl Logger {
             file,
             live,
             target: target.join(" and "),
-            description: description(setup, v_ref),
+            description: description(setup, v_ref, cfg.frames),
             single: setup.single_particle(),
             plate: setup.kind == SceneKind::Plate,
+            layer: match cfg.frames {
+                FrameSchedule::Phases { dense_from_cycle } if setup.kind == SceneKind::Layer => {
+                    Some(LayerView::new(setup, dense_from_cycle))
+                }
+                _ => None,
+            },
+            radii: setup.radii.iter().map(|r| (r * u.length) as f32).collect(),
             radius: (setup.world.max_radius * u.length) as f32,
             v_ref: v_ref as f32,
             size: [
@@ -425,9 +440,14 @@ impl Logger {
         ))?;
         // What does not change from frame to frame is logged once: radii, the container's size
         // and look (only its centre moves).
+        let equal = self.radii.iter().all(|&r| r == self.radius);
         rr(rec.log_static(
             paths::BALLS,
-            &Points3D::update_fields().with_radii([self.radius]),
+            &if equal {
+                Points3D::update_fields().with_radii([self.radius])
+            } else {
+                Points3D::update_fields().with_radii(self.radii.clone())
+            },
         ))?;
         rr(rec.log_static(
             paths::SPINS,
@@ -449,6 +469,36 @@ impl Logger {
                 })
                 .with_colors([Color::from_rgb(160, 160, 160)]),
         ))?;
+        if let Some(layer) = &self.layer {
+            // The box and lid at rest (drawn once, here); the plate moves.
+            let [w, g, _] = self.size;
+            let lid = (self.container.lid_level(0.0) * self.length) as f32;
+            let bottom = (-self.container.amp * self.length) as f32;
+            rr(rec.log_static(
+                paths::CONTAINER,
+                &Boxes3D::from_centers_and_half_sizes(
+                    [[w / 2.0, g / 2.0, 0.5 * (lid + bottom)]],
+                    [[w / 2.0, g / 2.0, 0.5 * (lid - bottom)]],
+                ),
+            ))?;
+            rr(rec.log_static(
+                paths::PLATE,
+                &Boxes3D::update_fields()
+                    .with_half_sizes([[w / 2.0, g / 2.0, 0.05 * self.radius]])
+                    .with_fill_mode(FillMode::Solid)
+                    .with_colors([Color::from_rgb(120, 120, 120)]),
+            ))?;
+            layer.log_static(rec)?;
+            for k in CollisionKind::ALL {
+                rr(rec.log_static(
+                    format!("{}/{}", paths::COUNTS, k.name()),
+                    &SeriesLines::new()
+                        .with_names([k.name()])
+                        .with_colors([KIND_COLORS[k.index()]]),
+                ))?;
+            }
+            return Ok(());
+        }
         // The bars' positions and widths never change: once, statically.
         let centres: Vec<f64> = (0..HIST_BINS)
             .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
@@ -526,6 +576,9 @@ impl Logger {
         let k = f.heads.len();
         if k == 0 {
             return Ok(());
+        }
+        if self.layer.is_some() {
+            return self.layer_frames(f);
         }
         let n = f.states.len() / k;
         debug_assert_eq!(n * k, f.states.len(), "every frame holds every ball");
@@ -700,6 +753,88 @@ impl Logger {
         Ok(())
     }
 
+    /// The layer's frames: the balls (on the frames that carry them) coloured by their height
+    /// above the plate, the plate, the counts, the height images and the pattern series.
+    fn layer_frames(&mut self, f: &Frames) -> LogResult {
+        let Some(layer) = self.layer.as_mut() else {
+            return Ok(());
+        };
+        let rec = self.rec.clone().ok_or("the recording is closed")?;
+        let k = f.heads.len();
+        let n = f.states.len() / k;
+        let len = self.length;
+        let times = [TimeColumn::new_duration_secs(
+            TIMELINE,
+            f.heads.iter().map(|h| h.t_s),
+        )];
+        self.last_frame_s = f.heads[k - 1].t_s;
+        let with_balls: Vec<usize> = (0..k).filter(|&i| layer.has_balls(&f.heads[i])).collect();
+        if !with_balls.is_empty() {
+            let mut positions = Vec::with_capacity(3 * n * with_balls.len());
+            let mut colours = Vec::with_capacity(n * with_balls.len());
+            for &i in &with_balls {
+                let plate = layer.plate_z(f.heads[i].tau);
+                for s in &f.states[i * n..(i + 1) * n] {
+                    positions.extend_from_slice(&[
+                        (s.r.x * len) as f32,
+                        (s.r.y * len) as f32,
+                        (s.r.z * len) as f32,
+                    ]);
+                    colours.push(height_colour(s.r.z - plate).0);
+                }
+            }
+            let rows = || std::iter::repeat_n(n, with_balls.len());
+            rr(rec.send_columns(
+                paths::BALLS,
+                [TimeColumn::new_duration_secs(
+                    TIMELINE,
+                    with_balls.iter().map(|&i| f.heads[i].t_s),
+                )],
+                [
+                    rr(SerializedComponentBatch::new(
+                        vec3_array(positions),
+                        Points3D::descriptor_positions(),
+                    )
+                    .partitioned(rows()))?,
+                    rr(SerializedComponentBatch::new(
+                        Arc::new(UInt32Array::from(colours)),
+                        Points3D::descriptor_colors(),
+                    )
+                    .partitioned(rows()))?,
+                ],
+            ))?;
+        }
+        let [w, g, _] = self.size;
+        let centres = f
+            .heads
+            .iter()
+            .flat_map(|h| {
+                let z = (layer.plate_z(h.tau) * len) as f32;
+                [w / 2.0, g / 2.0, z - 0.05 * self.radius]
+            })
+            .collect();
+        rr(rec.send_columns(
+            paths::PLATE,
+            times.clone(),
+            [rr(SerializedComponentBatch::new(
+                vec3_array(centres),
+                Boxes3D::descriptor_centers(),
+            )
+            .column_of_unit_batches())?],
+        ))?;
+        for kind in CollisionKind::ALL {
+            let counts = f.heads.iter().map(|h| h.counts[kind.index()] as f64);
+            rr(rec.send_columns(
+                format!("{}/{}", paths::COUNTS, kind.name()),
+                times.clone(),
+                rr(Scalars::new(counts).columns_of_unit_batches())?,
+            ))?;
+        }
+        layer.frames(&rec, &f.heads, &f.states)?;
+        self.frames_logged += k as u64;
+        Ok(())
+    }
+
     /// Log the densities of v_x/σ_x and v_z/σ_z at `t_s`, σ² = <v²> over all samples so far.
     fn histograms(&self, t_s: f64) -> LogResult {
         let rec = self.rec()?;
@@ -824,7 +959,7 @@ impl Logger {
     }
 
     fn finish(&mut self, s: &Summary) -> LogResult {
-        if !self.single && self.frames_logged > 0 {
+        if !self.single && self.layer.is_none() && self.frames_logged > 0 {
             self.histograms(self.last_frame_s)?;
         }
         let rec = self.rec()?;
@@ -910,7 +1045,10 @@ fn speed_color(x: f32) -> Color {
 }
 
 /// The run description: what the recording holds, the scene and its parameters.
-fn description(setup: &Setup, v_ref: f64) -> String {
+fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> String {
+    if let (SceneKind::Layer, FrameSchedule::Phases { dense_from_cycle }) = (setup.kind, frames) {
+        return layer_description(setup, dense_from_cycle);
+    }
     let p = &setup.params;
     let u = &setup.units;
     let walls: Vec<&str> = WallId::ALL
@@ -966,6 +1104,53 @@ fn description(setup: &Setup, v_ref: f64) -> String {
         bhi = p.band_hi,
         bref = p.band_reference,
         kinds = kinds.join(", "),
+        toml = p.to_toml_documented(setup.scene),
+    )
+}
+
+/// What a layer recording holds (its entities differ from the other scenes').
+fn layer_description(setup: &Setup, dense_from_cycle: u64) -> String {
+    let p = &setup.params;
+    let u = &setup.units;
+    let c = &setup.world.container;
+    format!(
+        "# sidewall `layer`\n\n\
+         sidewall {version}, seed {seed}, N = {n}, d = {d} m (mean; polydispersity {pd}), \
+         Γ = {gamma}, f* = {f_star} (f = {f} Hz), case {case}. A {w} d x {g} d box and a lid \
+         {lid:.3} d above the plate's mean position, at rest; the plate at z = A sin(ωt), \
+         A = {amp:.4} d.\n\n\
+         Positions in metres, timeline `sim_time` in seconds (the engine's unit sqrt(d/g) = \
+         {tu:.6e} s). One frame per drive cycle (phase 0) while the layer settles, and all \
+         {phases} phases per cycle in the run's last cycles (from cycle {dense}).\n\n\
+         - `layer/height`: the top surface seen from above (x right, y up): per cell of about \
+         one d the highest sphere top above the plate, smoothed (Gaussian, 2 cells), coloured \
+         from its mean - 2.5 sd (dark) to mean + 2.5 sd (bright) in each frame.\n\
+         - `pattern/*`: the surface's contrast (d), dominant wavelength (d) and angular orders \
+         Q2, Q4, Q6 (the benchmark's metrics; docs/physics.md §9.4).\n\
+         - `box/balls`: ball centres with their own radii, coloured by height above the plate \
+         (dark 0 to bright {range} d), at phase 0 of every 10th cycle and every frame of the \
+         last cycles.\n\
+         - `box/container`: the box and lid; `box/plate`: the plate.\n\
+         - `counts/*`: cumulative collisions per kind. Single collisions are not logged by \
+         default (`--log-events all` logs them: billions for a settled layer).\n\n\
+         ## Parameters\n\n```toml\n{toml}```\n",
+        version = env!("CARGO_PKG_VERSION"),
+        seed = p.seed,
+        n = p.n,
+        d = p.diameter,
+        pd = p.polydispersity,
+        gamma = p.gamma,
+        f_star = p.f_star.map_or("unset".into(), |f| f.to_string()),
+        f = p.frequency,
+        case = p.case.map_or("none".into(), |c| c.to_string()),
+        w = c.width,
+        g = c.gap,
+        lid = c.lid_level(0.0),
+        amp = c.amp,
+        tu = u.time,
+        phases = p.phases,
+        dense = dense_from_cycle,
+        range = super::layer::BALL_HEIGHT_RANGE,
         toml = p.to_toml_documented(setup.scene),
     )
 }

@@ -36,6 +36,7 @@
 
 mod blueprint;
 mod histogram;
+mod layer;
 mod live;
 mod logger;
 mod reader;
@@ -53,6 +54,7 @@ use crate::run::{LiveStream, Observation, Observer, Summary};
 use crate::scene::Setup;
 
 pub use blueprint::write_blueprint_files;
+
 pub use reader::{export_events_csv, inspect, EventRow, InspectReport, Recording};
 
 /// Rows per `send_columns` call: one chunk per call, so batches must be large.
@@ -90,6 +92,23 @@ pub mod paths {
     pub const BALL: &str = "ball";
     /// Single-ball scenes: a transform at the ball's centre, which the 3D view's camera follows.
     pub const TRACK: &str = "box/track";
+    /// The layer: its moving plate (the box and lid are `box/container`, at rest).
+    pub const PLATE: &str = "box/plate";
+    /// The layer: the smoothed top surface seen from above, an image per frame.
+    pub const HEIGHT: &str = "layer/height";
+    /// The layer: the pattern metrics per frame (`contrast`, `wavelength`, `q2`, `q4`, `q6`).
+    pub const PATTERN: &str = "pattern";
+}
+
+/// Which observations become frames.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum FrameSchedule {
+    /// The run's frames, at the recorder's frame rate.
+    #[default]
+    Rate,
+    /// The run's samples: phase 0 of every cycle, and every phase from `dense_from_cycle` on
+    /// (the layer: one frame per cycle while it settles, 32 per cycle in the export window).
+    Phases { dense_from_cycle: u64 },
 }
 
 /// Where and what to record.
@@ -102,6 +121,8 @@ pub struct RecordConfig {
     pub connect: Option<String>,
     /// Frames per simulated second (the run's `RunOptions::frame_rate` must match).
     pub frame_rate: f64,
+    /// Which observations are frames (`Phases`: the layer's, with `frame_rate` unused).
+    pub frames: FrameSchedule,
     /// Log every collision (true) or none.
     pub log_events: bool,
     /// LZ4-compress the file: about 25 % smaller, but compressing is the costliest step of
@@ -118,6 +139,7 @@ impl Default for RecordConfig {
             out: None,
             connect: None,
             frame_rate: 1000.0,
+            frames: FrameSchedule::Rate,
             log_events: true,
             compress: false,
             channel_capacity: 16,
@@ -190,6 +212,8 @@ pub(crate) struct FrameHead {
     pub tau: f64,
     /// Cumulative collision counts, indexed by [`CollisionKind::index`].
     pub counts: [u64; 5],
+    /// The drive cycle.
+    pub cycle: u64,
 }
 
 /// What the simulation thread sends to the logger thread.
@@ -231,6 +255,7 @@ pub struct Recorder {
     spares: Spares,
     out: Option<PathBuf>,
     log_events: bool,
+    schedule: FrameSchedule,
     /// Frames per message (see [`frame_batch`]).
     frame_batch: usize,
     frames: Frames,
@@ -275,6 +300,7 @@ impl Recorder {
             },
             out: cfg.out.clone(),
             log_events: cfg.log_events,
+            schedule: cfg.frames,
             frame_batch,
             frames: Frames {
                 heads: Vec::with_capacity(frame_batch),
@@ -395,7 +421,14 @@ impl Observer for Recorder {
     }
 
     fn observe(&mut self, obs: &Observation<'_>) {
-        if !obs.frame {
+        let take = match self.schedule {
+            FrameSchedule::Rate => obs.frame,
+            FrameSchedule::Phases { dense_from_cycle } => match obs.phase {
+                Some(j) => j == 0 || obs.time.cycle >= dense_from_cycle,
+                None => false,
+            },
+        };
+        if !take {
             return;
         }
         // Only copies here; everything else happens on the logger thread.
@@ -403,6 +436,7 @@ impl Observer for Recorder {
             t_s: obs.time_s,
             tau: obs.time.tau,
             counts: CollisionKind::ALL.map(|k| obs.stats.count(k)),
+            cycle: obs.time.cycle,
         });
         self.frames.states.extend_from_slice(obs.states);
         // A live view should not lag far behind: a partial batch goes out after LIVE_LAG of wall

@@ -53,10 +53,15 @@ pub trait Figure {
         DB::ErrorType: 'static;
 }
 
+/// Register the committed font as plotters' sans-serif.
+fn register_font() -> Result<(), String> {
+    plotters::style::register_font(FONT_NAME, FontStyle::Normal, FONT)
+        .map_err(|_| "the committed font assets/DejaVuSans.ttf is not a valid font".to_string())
+}
+
 /// Draw `fig` to `dir/name.svg` and `dir/name.png`.
 pub fn render<F: Figure>(fig: &F, dir: &Path, name: &str) -> Result<(), String> {
-    plotters::style::register_font(FONT_NAME, FontStyle::Normal, FONT)
-        .map_err(|_| "the committed font assets/DejaVuSans.ttf is not a valid font".to_string())?;
+    register_font()?;
     let (w, h) = fig.size();
     let svg = dir.join(format!("{name}.svg"));
     {
@@ -65,7 +70,13 @@ pub fn render<F: Figure>(fig: &F, dir: &Path, name: &str) -> Result<(), String> 
             .and_then(|_| root.present().map_err(|e| e.into()))
             .map_err(|e| format!("cannot draw {}: {e}", svg.display()))?;
     }
-    let png_path = dir.join(format!("{name}.png"));
+    render_png(fig, &dir.join(format!("{name}.png")))
+}
+
+/// Draw `fig` to the PNG file `png_path` only.
+pub fn render_png<F: Figure>(fig: &F, png_path: &Path) -> Result<(), String> {
+    register_font()?;
+    let (w, h) = fig.size();
     let mut buf = vec![0u8; w as usize * h as usize * 3];
     {
         let backend =
@@ -76,8 +87,7 @@ pub fn render<F: Figure>(fig: &F, dir: &Path, name: &str) -> Result<(), String> 
             .and_then(|_| root.present().map_err(|e| e.into()))
             .map_err(|e| format!("cannot draw {}: {e}", png_path.display()))?;
     }
-    write_png(&png_path, w, h, &buf)
-        .map_err(|e| format!("cannot write {}: {e}", png_path.display()))
+    write_png(png_path, w, h, &buf).map_err(|e| format!("cannot write {}: {e}", png_path.display()))
 }
 
 fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<(), Box<dyn Error>> {
@@ -101,7 +111,7 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
-fn font(size: u32) -> TextStyle<'static> {
+pub(crate) fn font(size: u32) -> TextStyle<'static> {
     (FONT_NAME, size).into_font().into()
 }
 

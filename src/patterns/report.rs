@@ -1,0 +1,191 @@
+//! The report of a `sidewall patterns` directory: `report.md` (each case beside its published
+//! panel), `montage.png` (the cases' surfaces laid out like Fig. 1) and `manifest.json` (the
+//! benchmark's submission manifest, `challenge/schema/submission.schema.json`, for the cases
+//! done). Written from the files of the cases, so that a directory filled by several calls, or
+//! by the tasks of a cluster array, gets one report.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde_json::json;
+
+use super::paper::panels;
+use super::{montage, CaseDir, CaseRecord, Panels};
+use crate::config::LayerCase;
+use crate::output::write_atomic;
+
+/// Write `report.md`, `montage.png` and `manifest.json` into `out` from the cases done there.
+pub fn write_report(out: &Path) -> Result<(), String> {
+    let cases: Vec<(CaseRecord, Option<Panels>)> = LayerCase::ALL
+        .iter()
+        .filter_map(|&c| {
+            let dir = CaseDir::new(out, c);
+            let rec = dir.finished()?;
+            let panels = std::fs::read_to_string(dir.panels())
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok());
+            Some((rec, panels))
+        })
+        .collect();
+    let pending: Vec<String> = LayerCase::ALL
+        .iter()
+        .filter(|c| !cases.iter().any(|(r, _)| r.case == **c))
+        .map(|c| {
+            let dir = CaseDir::new(out, *c);
+            if dir.checkpoint().is_file() {
+                format!("{c} (in progress: {})", dir.checkpoint().display())
+            } else {
+                format!("{c} (not started)")
+            }
+        })
+        .collect();
+    write_atomic(&out.join("report.md"), &markdown(&cases, &pending)).map_err(|e| e.to_string())?;
+    write_atomic(
+        &out.join("manifest.json"),
+        &serde_json::to_string_pretty(&manifest(&cases)).map_err(|e| e.to_string())?,
+    )
+    .map_err(|e| e.to_string())?;
+    montage::write(&out.join("montage.png"), &cases)
+}
+
+fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> String {
+    let mut s = String::from(
+        "# The 1998 layer: Bizon et al., PRL 80, 57 (1998), Fig. 1\n\n\
+         Each case ran from a fresh start to its settled cycle and through its export cycles \
+         (`sidewall patterns`; docs/physics.md §9). The pattern is measured as the benchmark \
+         cbizon/granular_benchmark measures it (`harness/METRICS.md`): the top surface on a grid \
+         of cells of about one diameter, smoothed (Gaussian, 2 cells), its contrast (d), the \
+         wavelength of the strongest radial Fourier shell and the orders Q2, Q4, Q6 in that \
+         shell, here at the window's clearest phase (largest mean contrast) averaged over the \
+         window's cycles. The temporal period is the shortest lag (1, 2 or 4 cycles) at which \
+         the fields at the same phase correlate at least 0.5; the class is flat without one, \
+         else stripes if Q2 >= 0.5, else squares or hexagons by the larger of Q4 and Q6. The \
+         paper's values are the benchmark's measurements of the published panels \
+         (`reference/manifests/figure1-paper.json`); their contrast is of grey levels, not a \
+         height.\n\n",
+    );
+    let _ = writeln!(
+        s,
+        "| case | Gamma | f* | N | cycles | collisions | wall time | min gap (d) | ledger error | \
+         contrast (d) | wavelength (d) | Q2 | Q4 | Q6 | period | class |"
+    );
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (rec, _) in cases {
+        let p = &rec.summary.parameters;
+        let info = rec.case.info();
+        let ours = rec.patterns();
+        let (metrics, period, class) = match &ours {
+            Some(x) => (
+                format!(
+                    "{:.3} | {:.1} | {:.2} | {:.2} | {:.2}",
+                    x.clearest.contrast,
+                    x.clearest.wavelength,
+                    x.clearest.q2,
+                    x.clearest.q4,
+                    x.clearest.q6
+                ),
+                x.temporal_period
+                    .map_or("none".into(), |t| format!("f/{t}")),
+                x.class.name().to_string(),
+            ),
+            None => ("| | | |".into(), String::new(), "no window".into()),
+        };
+        let _ = writeln!(
+            s,
+            "| {} ours | {} | {} | {} | {} | {:.3e} | {:.0} s | {:.1e} | {:.1e} | {metrics} | {period} | {class} |",
+            rec.case,
+            p.gamma,
+            p.f_star.unwrap_or(0.0),
+            p.n,
+            rec.summary.cycles,
+            rec.summary.collisions as f64,
+            rec.wall_time_total_s,
+            rec.summary.min_gap_d,
+            rec.summary.energy_ledger_max_rel_error,
+        );
+        for panel in panels(rec.case) {
+            let _ = writeln!(
+                s,
+                "| {} paper ({}) | {} | {} | 60000 | | | | | | ({:.3}) | {:.1} | {:.2} | {:.2} | {:.2} | f/{} | {} |",
+                rec.case,
+                panel.panel,
+                info.gamma,
+                info.f_star,
+                panel.contrast,
+                panel.wavelength,
+                panel.q2,
+                panel.q4,
+                panel.q6,
+                info.temporal_period,
+                info.pattern
+            );
+        }
+    }
+    s.push_str(
+        "\nPer case, the temporal correlations of the fields (lag: mean correlation, pairs):\n\n",
+    );
+    for (rec, _) in cases {
+        if let Some(x) = rec.patterns() {
+            let lags: Vec<String> = x
+                .correlations
+                .iter()
+                .map(|c| format!("{}: {:.2} ({})", c.lag, c.correlation, c.pairs))
+                .collect();
+            let _ = writeln!(
+                s,
+                "- {}: {}; clearest phase {} of {}; window cycles {} to {}, {} frames; collisions per ball and cycle {:.1}",
+                rec.case,
+                lags.join(", "),
+                x.clearest.phase,
+                x.phases,
+                x.window_first_cycle,
+                x.window_first_cycle + x.window_cycles,
+                x.window_frames,
+                rec.summary.collisions as f64
+                    / (rec.summary.parameters.n as f64 * rec.summary.cycles.value().max(1.0))
+            );
+        }
+    }
+    if !pending.is_empty() {
+        let _ = writeln!(s, "\nNot done yet: {}.", pending.join(", "));
+    }
+    s.push_str(
+        "\n`montage.png` shows each case's smoothed surface at its clearest phase (case cd: two \
+         consecutive cycles, the paper's c and d), laid out as Fig. 1: a, b, c, d on the left, \
+         e, f, g, h on the right; each panel's colours run from its mean - 2.5 sd to mean + 2.5 sd.\n",
+    );
+    s
+}
+
+/// The benchmark's submission manifest for the cases done. Its schema fixes the language at
+/// `python` (the challenge's); this implementation says what it is.
+fn manifest(cases: &[(CaseRecord, Option<Panels>)]) -> serde_json::Value {
+    let mut map = serde_json::Map::new();
+    for (rec, _) in cases {
+        let p = &rec.summary.parameters;
+        let dir = rec.case.name();
+        map.insert(
+            dir.to_string(),
+            json!({
+                "checkpoint": format!("{dir}/checkpoint.toml"),
+                "trajectory": format!("{dir}/trajectory.npz"),
+                "particle_count": p.n,
+                "box_width": p.box_width,
+                "box_height": p.box_height,
+                "seed": p.seed,
+                "settled_cycle": rec.settled_cycle,
+            }),
+        );
+    }
+    json!({
+        "schema_version": "1.0",
+        "implementation": {
+            "language": "rust",
+            "description": format!(
+                "sidewall {}: event-driven hard spheres (Walton's model), docs/physics.md §9",
+                env!("CARGO_PKG_VERSION")
+            ),
+        },
+        "cases": map,
+    })
+}

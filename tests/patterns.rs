@@ -1,0 +1,130 @@
+//! `sidewall patterns` on reduced layers: the report, montage and manifest of the cases done;
+//! a case done before is kept, not run again; a case interrupted and continued ends where an
+//! uninterrupted one does.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use sidewall::config::{parse_set, LayerCase};
+use sidewall::patterns::{self, CaseDir, PatternsSpec};
+use sidewall::run::Summary;
+
+fn dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("sidewall-patterns-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn spec(out: &std::path::Path, cases: &[LayerCase], cycles: u64) -> PatternsSpec {
+    PatternsSpec {
+        cases: cases.to_vec(),
+        sets: ["n=300", "box_width=7.0710678", &format!("cycles={cycles}")]
+            .iter()
+            .map(|s| parse_set(s).unwrap())
+            .collect(),
+        out: out.to_path_buf(),
+        jobs: 2,
+        checkpoint_every: 1,
+        record: false,
+        stop: Arc::new(AtomicBool::new(false)),
+    }
+}
+
+fn quiet(_: &str) {}
+
+#[test]
+fn the_report_lists_the_cases_done_and_a_second_call_keeps_them() {
+    let out = dir("report");
+    let s = spec(&out, &[LayerCase::H, LayerCase::Cd], 9);
+    let first = patterns::run(&s, &quiet).unwrap();
+    assert_eq!(first.done, vec![LayerCase::H, LayerCase::Cd]);
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for row in [
+        "| h ours |",
+        "| h paper (h) |",
+        "| cd paper (c) |",
+        "| cd paper (d) |",
+    ] {
+        assert!(report.contains(row), "{row} missing:\n{report}");
+    }
+    assert!(report.contains("Not done yet: a (not started)"));
+    let png = std::fs::read(out.join("montage.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let h = &manifest["cases"]["h"];
+    assert_eq!(h["trajectory"], "h/trajectory.npz");
+    assert_eq!(h["checkpoint"], "h/checkpoint.toml");
+    assert_eq!(h["particle_count"], 300);
+    // Panel h: 9 cycles run, the last 8 exported.
+    assert_eq!(h["settled_cycle"], 1);
+    assert_eq!(manifest["cases"]["cd"]["settled_cycle"], 5);
+    let keys: Vec<&str> = h.as_object().unwrap().keys().map(String::as_str).collect();
+    assert_eq!(
+        keys,
+        [
+            "box_height",
+            "box_width",
+            "checkpoint",
+            "particle_count",
+            "seed",
+            "settled_cycle",
+            "trajectory"
+        ]
+    );
+    // A second call keeps what is done.
+    let before = std::fs::read(CaseDir::new(&out, LayerCase::H).summary()).unwrap();
+    let lines = Mutex::new(Vec::new());
+    let log = |m: &str| lines.lock().unwrap().push(m.to_string());
+    let again = patterns::run(&s, &log).unwrap();
+    assert_eq!(again.done.len(), 2);
+    assert!(lines
+        .lock()
+        .unwrap()
+        .iter()
+        .any(|l| l == "case h: done before, kept"));
+    assert_eq!(
+        std::fs::read(CaseDir::new(&out, LayerCase::H).summary()).unwrap(),
+        before
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn an_interrupted_case_continues_to_the_same_end() {
+    let whole = dir("whole");
+    patterns::run(&spec(&whole, &[LayerCase::G], 10), &quiet).unwrap();
+    let parts = dir("parts");
+    let s = spec(&parts, &[LayerCase::G], 10);
+    // Stop the first call once its first checkpoint (cycle 1 of 10) is on disk.
+    let stop = s.stop.clone();
+    let ckpt = CaseDir::new(&parts, LayerCase::G).checkpoint();
+    let watcher = std::thread::spawn(move || {
+        while !ckpt.exists() {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        stop.store(true, Ordering::Relaxed);
+    });
+    let first = patterns::run(&s, &quiet).unwrap();
+    watcher.join().unwrap();
+    assert_eq!(first.interrupted, vec![LayerCase::G]);
+    let s = PatternsSpec {
+        stop: Arc::new(AtomicBool::new(false)),
+        ..s
+    };
+    let second = patterns::run(&s, &quiet).unwrap();
+    assert_eq!(second.done, vec![LayerCase::G]);
+    let summary = |d: &std::path::Path| -> Summary {
+        let rec: patterns::CaseRecord = serde_json::from_str(
+            &std::fs::read_to_string(CaseDir::new(d, LayerCase::G).summary()).unwrap(),
+        )
+        .unwrap();
+        rec.summary.without_timings()
+    };
+    assert_eq!(summary(&parts), summary(&whole));
+    let t =
+        |d: &std::path::Path| std::fs::read(CaseDir::new(d, LayerCase::G).trajectory()).unwrap();
+    assert_eq!(t(&parts), t(&whole));
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&parts);
+}
