@@ -104,7 +104,8 @@ fn single_and_plate_resume_bitwise() {
     resume_matches("plate", &[], 20);
 }
 
-/// The layer: polydisperse spheres (the radii are in the checkpoint), the plate-only drive.
+/// The layer: polydisperse spheres (the radii are in the checkpoint), the plate-only drive,
+/// particles renumbered in Morton order at every rebase (the order is in the checkpoint).
 #[test]
 fn a_small_layer_resumes_bitwise() {
     resume_matches(

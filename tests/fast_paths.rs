@@ -195,3 +195,25 @@ fn crossing_search_of_new_cells_matches_full_search() {
         );
     }
 }
+
+/// Particles stored in Morton order of their cells, renewed at every clock rebase, against the
+/// initial state's order: every collision the same, bit for bit, with the same particle indices
+/// (a dense layer over several rebases, a cooling box, the monolayer).
+#[test]
+fn particle_order_changes_nothing() {
+    let cases: [(&str, &[&str], f64); 3] = [
+        (
+            "layer",
+            &["n=1500", "box_width=15.8", "cycles=4"],
+            4.0 / 31.907_745_823_583_895,
+        ),
+        ("cooling", &["n=3000", "packing_fraction=0.3"], 3.0),
+        ("monolayer", &[], 0.5),
+    ];
+    for (name, sets, seconds) in cases {
+        let fast = collisions_with(name, sets, "particle_order=morton", seconds);
+        let slow = collisions_with(name, sets, "particle_order=fixed", seconds);
+        assert!(fast.len() > 10_000, "{name}: {} collisions", fast.len());
+        assert_same(&fast, &slow);
+    }
+}

@@ -285,6 +285,13 @@ pub const KEYS: &[KeyDoc] = &[
               below; or always `heap` or `calendar` (identical results, speed only)",
     },
     KeyDoc {
+        key: "particle_order",
+        unit: "",
+        doc: "where the engine stores particles: `auto` (in Morton order of their cells, renewed \
+              every period, from 4096 particles on), `morton`, or `fixed` (as given; identical \
+              results, speed only)",
+    },
+    KeyDoc {
         key: "band_lo",
         unit: "d",
         doc: "measurement band: lower height",

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::QueueKind;
+use crate::engine::{ParticleOrder, QueueKind};
 use crate::physics::model::{MassLaw, RestitutionLaw, TcScope, TcTangential, TcWalls};
 
 mod case;
@@ -215,6 +215,8 @@ pub struct Params {
     pub crossing_new_cells: bool,
     #[serde(default)]
     pub event_queue: QueueKind,
+    #[serde(default)]
+    pub particle_order: ParticleOrder,
     pub band_lo: f64,
     pub band_hi: f64,
     pub band_reference: BandReference,
@@ -351,6 +353,7 @@ impl Params {
             cell_factor: 1.0,
             crossing_new_cells: true,
             event_queue: QueueKind::Auto,
+            particle_order: ParticleOrder::Auto,
             band_lo: 11.0,
             band_hi: 12.0,
             band_reference: BandReference::Mean,

@@ -35,6 +35,9 @@ impl Simulation {
         }
         self.queue.shift(dt);
         self.s.cycle += 1;
+        if self.reorders() {
+            self.renumber();
+        }
     }
 }
 

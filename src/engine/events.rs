@@ -35,7 +35,7 @@ impl Simulation {
             Some(o) => {
                 if !(a.v.is_finite() && b.v.is_finite() && a.w.is_finite() && b.w.is_finite()) {
                     return Err(SimError::NonFinite {
-                        particle: i as u32,
+                        particle: self.s.ids[i],
                         time: self.time().absolute(self.world.period),
                     });
                 }
@@ -54,8 +54,8 @@ impl Simulation {
                 sink.collision(&CollisionRecord {
                     time: self.time(),
                     kind: CollisionKind::BallBall,
-                    i: i as u32,
-                    j: Some(j as u32),
+                    i: self.s.ids[i],
+                    j: Some(self.s.ids[j]),
                     wall: None,
                     point: pj.r + n * sj.radius,
                     vn: o.vn,
@@ -132,7 +132,7 @@ impl Simulation {
             Some(o) => {
                 if !(a.v.is_finite() && a.w.is_finite()) {
                     return Err(SimError::NonFinite {
-                        particle: i as u32,
+                        particle: self.s.ids[i],
                         time: self.time().absolute(self.world.period),
                     });
                 }
@@ -161,7 +161,7 @@ impl Simulation {
                 sink.collision(&CollisionRecord {
                     time: self.time(),
                     kind,
-                    i: i as u32,
+                    i: self.s.ids[i],
                     j: None,
                     wall: Some(w),
                     point: r - sphere.radius * n,
@@ -193,9 +193,9 @@ impl Simulation {
         new[axis] += dir as i32;
         if !grid.contains(new) {
             self.s.stats.escapes += 1;
-            let r = self.state(i).r;
+            let r = self.state_of(&self.s.particles[i]).r;
             return Err(SimError::Escape {
-                particle: i as u32,
+                particle: self.s.ids[i],
                 time: self.time().absolute(self.world.period),
                 position: r,
             });

@@ -185,6 +185,29 @@ impl Grid {
         self.prev[iu] = NONE;
     }
 
+    /// Give every particle a new index (`i` becomes `new_of_old[i]`), keeping every cell's list
+    /// in its order.
+    pub fn relabel(&mut self, new_of_old: &[u32]) {
+        let map = |j: u32| {
+            if j == NONE {
+                NONE
+            } else {
+                new_of_old[j as usize]
+            }
+        };
+        for h in &mut self.head {
+            *h = map(*h);
+        }
+        let mut next = memory::filled(self.next.len(), NONE);
+        let mut prev = memory::filled(self.prev.len(), NONE);
+        for (old, &new) in new_of_old.iter().enumerate() {
+            next[new as usize] = map(self.next[old]);
+            prev[new as usize] = map(self.prev[old]);
+        }
+        self.next = next;
+        self.prev = prev;
+    }
+
     /// Particles the grid has lists for.
     pub fn particles(&self) -> usize {
         self.next.len()

@@ -21,6 +21,7 @@ mod events;
 pub mod grid;
 pub mod ledger;
 mod memory;
+mod order;
 pub mod particle;
 pub mod queue;
 pub mod sink;
@@ -37,7 +38,7 @@ use particle::Particle;
 pub use particle::ParticleState;
 use queue::{EventKind, EventQueue};
 pub use sink::{CollisionRecord, SimTime, Sink};
-pub use world::{CollisionKind, Container, Drive, QueueKind, WallId, Walls, World};
+pub use world::{CollisionKind, Container, Drive, ParticleOrder, QueueKind, WallId, Walls, World};
 
 /// Why a run stopped early.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -89,6 +90,11 @@ struct Evolving {
     processed: u64,
     check_at: u64,
     check_time: SimTime,
+    /// The particle in each slot of `particles` (slot -> the index the world knows it by);
+    /// particles are stored in space-filling-curve order of their cells (docs/physics.md
+    /// §4.10). Absent in checkpoints written before: the identity.
+    #[serde(default)]
+    ids: Vec<u32>,
 }
 
 /// Everything that evolves in a simulation, for checkpoints: the state and the queued events.
@@ -118,13 +124,16 @@ fn oscillator(world: &World) -> Option<Oscillator> {
     })
 }
 
-/// The simulation.
+/// The simulation. Particles are known outside by their index in the initial state; inside
+/// they live in slots that follow space (`Evolving::ids`, `slots`).
 #[derive(Debug, Clone)]
 pub struct Simulation {
     world: World,
     osc: Option<Oscillator>,
     queue: EventQueue,
     s: Evolving,
+    /// Each particle's slot (index -> slot), the inverse of `s.ids`.
+    slots: Vec<u32>,
 }
 
 impl Simulation {
@@ -181,11 +190,14 @@ impl Simulation {
             None
         };
         let queue = EventQueue::new(initial.len(), world.event_queue.calendar(initial.len()));
+        let identity: Vec<u32> = (0..initial.len() as u32).collect();
         let mut sim = Simulation {
             world,
             osc,
             queue,
+            slots: identity.clone(),
             s: Evolving {
+                ids: identity,
                 particles,
                 grid,
                 now: 0.0,
@@ -243,6 +255,12 @@ impl Simulation {
         }
         let mut s = saved.state;
         s.particles = memory::copied(&s.particles);
+        if s.ids.is_empty() {
+            s.ids = (0..n as u32).collect();
+        }
+        let slots = order::inverse(&s.ids).ok_or_else(|| {
+            SimError::InitialState("the checkpoint's particle order is not a permutation".into())
+        })?;
         let queue =
             EventQueue::from_parts(n, world.event_queue.calendar(n), saved.events, saved.seq);
         Ok(Simulation {
@@ -250,6 +268,7 @@ impl Simulation {
             osc,
             queue,
             s,
+            slots,
         })
     }
 
@@ -332,19 +351,25 @@ impl Simulation {
         self.world.container.omega * t
     }
 
+    /// The stored particle of index `i`.
+    #[inline]
+    fn particle(&self, i: usize) -> &Particle {
+        &self.s.particles[self.slots[i] as usize]
+    }
+
     /// State of particle `i` at the current time (a copy; the stored state stays lazy).
     pub fn state(&self, i: usize) -> ParticleState {
-        self.state_of(&self.s.particles[i])
+        self.state_of(self.particle(i))
     }
 
     /// Radius of particle `i`.
     pub fn radius(&self, i: usize) -> f64 {
-        self.s.particles[i].radius.into()
+        self.particle(i).radius.into()
     }
 
     /// The radii of all particles, in order.
     pub fn radii(&self) -> Vec<f64> {
-        self.s.particles.iter().map(|p| p.radius.into()).collect()
+        (0..self.len()).map(|i| self.radius(i)).collect()
     }
 
     /// Size and mass of a particle.
@@ -361,7 +386,7 @@ impl Simulation {
     /// index checks of one `state` per particle: the band measurement takes 20 per cycle).
     pub fn snapshot(&self, out: &mut Vec<ParticleState>) {
         out.clear();
-        out.extend(self.s.particles.iter().map(|p| self.state_of(p)));
+        out.extend((0..self.len()).map(|i| self.state_of(self.particle(i))));
     }
 
     #[inline]
@@ -394,7 +419,9 @@ impl Simulation {
     pub fn energy(&self) -> (f64, f64) {
         let g = self.world.gravity;
         let (mut e, mut scale) = (0.0, 0.0);
-        for p in &self.s.particles {
+        // In index order, so that the sums do not depend on where particles are stored.
+        for i in 0..self.len() {
+            let p = self.particle(i);
             let s = self.state_of(p);
             let sphere = self.sphere(p);
             let k = collision::kinetic_energy(s.v, s.w, sphere);
@@ -511,12 +538,8 @@ impl Simulation {
         let events = self.s.processed - (self.s.check_at - every);
         let rate = events as f64 / (self.s.particles.len() as f64 * dt);
         if rate > self.world.max_event_rate {
-            let mut busy: Vec<(usize, u32)> = self
-                .s
-                .particles
-                .iter()
-                .map(|p| p.recent)
-                .enumerate()
+            let mut busy: Vec<(usize, u32)> = (0..self.len())
+                .map(|i| (i, self.particle(i).recent))
                 .collect();
             busy.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
             let busiest = busy
@@ -561,11 +584,12 @@ impl Simulation {
             }
             if let Some(grid) = &self.s.grid {
                 let mut worst = 0.0f64;
-                grid.for_neighbours(self.s.particles[i].cell, |j| {
-                    if (j as usize) > i {
-                        let rj = self.state(j as usize).r;
-                        let contact = rad + self.radius(j as usize);
-                        worst = worst.min((s.r - rj).length() - contact);
+                let slot = self.slots[i];
+                grid.for_neighbours(self.particle(i).cell, |j| {
+                    if j > slot {
+                        let q = &self.s.particles[j as usize];
+                        let contact = rad + f64::from(q.radius);
+                        worst = worst.min((s.r - self.state_of(q).r).length() - contact);
                     }
                 });
                 self.s.stats.min_gap = self.s.stats.min_gap.min(worst);

@@ -84,6 +84,17 @@ impl PairCache {
         }
     }
 
+    /// The same cache with the partner's index mapped by `new_of_old`.
+    pub(super) fn relabelled(self, new_of_old: &[u32]) -> PairCache {
+        match self.j {
+            Self::UNKNOWN | Self::NO_CONTACT => self,
+            j => PairCache {
+                j: new_of_old[j as usize],
+                ..self
+            },
+        }
+    }
+
     /// `None` if unknown, else the contact found (if any).
     pub(super) fn get(self) -> Option<Option<(f64, u32, u32)>> {
         match self.j {

@@ -525,6 +525,30 @@ impl EventQueue {
     }
 
     /// All queued events (for checkpoints).
+    /// Give every particle a new index: particle `i` becomes `new_of_old[i]`, in its events and
+    /// as a pair partner. The pop order is a function of the (time, sequence) keys alone, so it
+    /// does not change.
+    pub fn relabel(&mut self, new_of_old: &[u32]) {
+        let mut events = self.events();
+        for ev in &mut events {
+            ev.i = new_of_old[ev.i as usize];
+            if let EventKind::Pair { j, .. } = &mut ev.kind {
+                *j = new_of_old[*j as usize];
+            }
+        }
+        if self.use_calendar {
+            let (inv_w, pushes) = (self.cal.inv_w, self.cal.pushes);
+            self.build(events, inv_w);
+            self.cal.pushes = pushes;
+        } else {
+            self.heap.clear();
+            self.pos.iter_mut().for_each(|p| *p = NOWHERE);
+            for ev in events {
+                self.heap_insert(ev);
+            }
+        }
+    }
+
     pub fn events(&self) -> Vec<Event> {
         let mut all = self.heap.clone();
         all.extend(

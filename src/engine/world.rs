@@ -243,6 +243,8 @@ pub struct World {
     pub crossing_new_cells: bool,
     /// The event queue (same events in the same order either way).
     pub event_queue: QueueKind,
+    /// Where particles are stored (same results either way).
+    pub particle_order: ParticleOrder,
     /// Clock period: the drive period, or a fixed interval for a static box. The clock is kept
     /// in `[0, period]` and rebased every period so that it never loses precision.
     pub period: f64,
@@ -304,6 +306,7 @@ impl World {
             cell_factor: 1.0,
             crossing_new_cells: true,
             event_queue: QueueKind::Auto,
+            particle_order: ParticleOrder::Auto,
             period: 1.0,
         }
     }
@@ -344,3 +347,28 @@ impl QueueKind {
 /// The calendar is used from this many particles on: below, the heap is small enough to stay
 /// in cache and a calendar only adds work (measured in issue 6).
 pub const CALENDAR_MIN_N: usize = 4096;
+
+/// Where the engine stores particles (config key `particle_order`): in the order of their
+/// cells along a space-filling curve, renewed at every clock rebase, or as given. The results
+/// are the same either way (docs/physics.md §4.10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParticleOrder {
+    /// Morton order from [`CALENDAR_MIN_N`] particles on (below, everything is in cache).
+    #[default]
+    Auto,
+    Morton,
+    /// The initial state's order.
+    Fixed,
+}
+
+impl ParticleOrder {
+    /// Whether `n` particles are renumbered.
+    pub fn reorders(self, n: usize) -> bool {
+        match self {
+            ParticleOrder::Auto => n >= CALENDAR_MIN_N,
+            ParticleOrder::Morton => true,
+            ParticleOrder::Fixed => false,
+        }
+    }
+}

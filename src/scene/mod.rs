@@ -439,6 +439,7 @@ fn world_from(
         cell_factor: p.cell_factor,
         crossing_new_cells: p.crossing_new_cells,
         event_queue: p.event_queue,
+        particle_order: p.particle_order,
         period,
     })
 }
