@@ -15,17 +15,17 @@ impl Simulation {
     /// is deferred.
     pub(super) fn refresh_own(&mut self, i: usize) {
         let (own, bound) = self.wall_contacts(i, self.world.plate_prefilter);
-        let p = &mut self.s.particles[i];
-        p.own = own;
-        p.plate_bound = bound;
+        let c = &mut self.s.cold[i];
+        c.own = own;
+        c.plate_bound = bound;
     }
 
     /// Search a deferred plate contact of particle `i` now.
     pub(super) fn resolve_plate(&mut self, i: usize) {
         let (own, _) = self.wall_contacts(i, false);
-        let p = &mut self.s.particles[i];
-        p.own = own;
-        p.plate_bound = None;
+        let c = &mut self.s.cold[i];
+        c.own = own;
+        c.plate_bound = None;
     }
 
     /// The next wall contact of particle `i` from its stored state (absolute time, wall,
@@ -37,7 +37,8 @@ impl Simulation {
         i: usize,
         defer: bool,
     ) -> (Option<(f64, WallId, bool)>, Option<f64>) {
-        let p = self.s.particles[i];
+        let p = self.s.hot[i];
+        let touching = self.s.cold[i].touching;
         let c = self.world.container;
         let g = self.world.gravity;
         let rad = f64::from(p.radius);
@@ -82,7 +83,7 @@ impl Simulation {
                         false,
                     );
                 } else {
-                    let touching = p.touching == Some(WallId::Bottom);
+                    let touching = touching == Some(WallId::Bottom);
                     let bound = if defer {
                         osc.plate_contact_bound(rad, p.r.z, p.v.z, phase, touching)
                     } else {
@@ -96,7 +97,7 @@ impl Simulation {
                     }
                 }
                 if c.walls.lid && c.moves(WallId::Lid) {
-                    let touching = p.touching == Some(WallId::Lid);
+                    let touching = touching == Some(WallId::Lid);
                     let level = c.height - rad;
                     let s = osc.first_contact(Side::Lid, level, p.r.z, p.v.z, phase, touching);
                     consider(s, WallId::Lid, true);
@@ -122,15 +123,15 @@ impl Simulation {
     /// Recompute the cached next cell crossing of particle `i`, from its state now.
     pub(super) fn refresh_cross(&mut self, i: usize) {
         let Some(grid) = &self.s.grid else { return };
-        let p = &self.s.particles[i];
-        let (r, v) = self.flight(p, self.s.now);
+        let (r, v) = self.flight(&self.s.hot[i], self.s.now);
+        let cell = self.s.cold[i].cell;
         let g = self.world.gravity;
         let mut best: Option<(f64, u8, i8)> = None;
         for axis in 0..3 {
             if grid.n[axis] < 2 {
                 continue;
             }
-            let (lo, hi) = grid.bounds(p.cell, axis);
+            let (lo, hi) = grid.bounds(cell, axis);
             if let Some((s, dir)) = interval_exit(r[axis], v[axis], g[axis], lo, hi) {
                 if best.is_none_or(|(b, _, _)| s < b) {
                     best = Some((s, axis as u8, dir));
@@ -138,7 +139,7 @@ impl Simulation {
             }
         }
         let now = self.s.now;
-        self.s.particles[i].cross = best.map(|(s, a, d)| (now + s, a, d));
+        self.s.cold[i].cross = best.map(|(s, a, d)| (now + s, a, d));
     }
 
     /// Push particle `i`'s earliest event (pairs in the neighbourhood, wall, cell crossing).
@@ -152,18 +153,19 @@ impl Simulation {
     /// the crossing made adjacent are searched, and the earliest contact with the others is
     /// the cached one (if its partner has not collided since; else all are searched).
     pub(super) fn predict_after(&mut self, i: usize, entered: Option<(usize, i8)>) {
-        let p = self.s.particles[i];
+        let p = self.s.hot[i];
+        let pc = self.s.cold[i];
         let mut best_t = f64::INFINITY;
         let mut best = None;
-        if let Some((t, axis, dir)) = p.cross {
+        if let Some((t, axis, dir)) = pc.cross {
             best_t = t;
             best = Some(EventKind::Cell { axis, dir });
         }
         if let Some(grid) = &self.s.grid {
-            let particles = &self.s.particles;
+            let particles = &self.s.hot;
             let cached = entered
                 .filter(|_| self.world.crossing_new_cells)
-                .and_then(|_| p.pair.get())
+                .and_then(|_| pc.pair.get())
                 .filter(|c| {
                     c.is_none_or(|(_, j, count)| {
                         particles.get(j as usize).is_some_and(|q| q.count == count)
@@ -187,10 +189,10 @@ impl Simulation {
                 }
             };
             match (entered, cached) {
-                (Some((axis, dir)), Some(_)) => grid.for_entered(p.cell, axis, dir, test),
-                _ => grid.for_neighbours(p.cell, test),
+                (Some((axis, dir)), Some(_)) => grid.for_entered(pc.cell, axis, dir, test),
+                _ => grid.for_neighbours(pc.cell, test),
             }
-            self.s.particles[i].pair = PairCache::of(found);
+            self.s.cold[i].pair = PairCache::of(found);
             if let Some((t, j, count_j)) = found {
                 if t < best_t {
                     best_t = t;
@@ -198,11 +200,11 @@ impl Simulation {
                 }
             }
         }
-        let mut own = p.own;
-        if let Some(bound) = p.plate_bound {
+        let mut own = pc.own;
+        if let Some(bound) = pc.plate_bound {
             if bound <= best_t.min(own.map_or(f64::INFINITY, |o| o.0)) {
                 self.resolve_plate(i);
-                own = self.s.particles[i].own;
+                own = self.s.cold[i].own;
             }
         }
         if let Some((t, w, exact)) = own {
@@ -246,7 +248,7 @@ mod tests {
     #[test]
     fn the_cached_wall_contact_is_the_analytic_one() {
         let sim = Simulation::new(world(), &[ball([2.0, 0.55, 5.0], [1.5, 0.0, 0.0])]).unwrap();
-        let (t, w, exact) = sim.s.particles[0].own.unwrap();
+        let (t, w, exact) = sim.s.cold[0].own.unwrap();
         assert_eq!(w, WallId::EndRight);
         assert!(exact);
         assert!((t - (10.0 - 0.5 - 2.0) / 1.5).abs() < 1e-12, "{t}");
@@ -272,7 +274,7 @@ mod tests {
         }
         let mut resolved = sim.clone();
         resolved.resolve_plate(0);
-        assert_eq!(resolved.s.particles[0].own, direct.0);
+        assert_eq!(resolved.s.cold[0].own, direct.0);
     }
 
     #[test]
@@ -286,7 +288,7 @@ mod tests {
             ball([5.5, 0.55, 5.0], [-1.0, 0.0, 0.0]),
         ];
         let mut sim = Simulation::new(w, &balls).unwrap();
-        let pair = sim.s.particles[0].pair.get().flatten().unwrap();
+        let pair = sim.s.cold[0].pair.get().flatten().unwrap();
         assert_eq!(pair.1, 1);
         assert!((pair.0 - 0.25).abs() < 1e-12, "{pair:?}");
         let next = sim.queue.first().unwrap();

@@ -2,7 +2,7 @@
 //! period at every boundary, so that tau stays small and keeps its precision over any number of
 //! cycles (docs/physics.md §4.6).
 
-use super::{SimError, SimTime, Simulation, Sink};
+use super::{particle, SimError, SimTime, Simulation, Sink};
 
 impl Simulation {
     /// Process every event up to `target` and set the clock to it. Rebases the clock at each
@@ -23,15 +23,15 @@ impl Simulation {
     pub(super) fn rebase(&mut self) {
         // Deferred plate searches are done before the shift, from the same clock values as
         // when they were deferred, so that deferring never changes a result.
-        for i in 0..self.s.particles.len() {
-            if self.s.particles[i].plate_bound.is_some() {
+        for i in 0..self.len() {
+            if self.s.cold[i].plate_bound.is_some() {
                 self.resolve_plate(i);
             }
         }
         let dt = self.world.period;
         self.s.now -= dt;
-        for p in &mut self.s.particles {
-            p.shift_times(dt);
+        for (h, c) in self.s.hot.iter_mut().zip(&mut self.s.cold) {
+            particle::shift_times(h, c, dt);
         }
         self.queue.shift(dt);
         self.s.cycle += 1;
@@ -70,7 +70,7 @@ mod tests {
         )
         .unwrap();
         let before = sim.state(0);
-        let t_own = sim.s.particles[0].own.map(|o| o.0);
+        let t_own = sim.s.cold[0].own.map(|o| o.0);
         sim.rebase();
         assert_eq!(
             sim.time(),
@@ -81,7 +81,7 @@ mod tests {
         );
         let after = sim.state(0);
         assert!((after.r - before.r).length() < 1e-12 && (after.v - before.v).length() < 1e-12);
-        assert_eq!(sim.s.particles[0].own.map(|o| o.0), t_own.map(|t| t - 1.0));
+        assert_eq!(sim.s.cold[0].own.map(|o| o.0), t_own.map(|t| t - 1.0));
         // Advancing to the boundary itself lands on (1, 0).
         let mut sim2 = Simulation::new(sim.world().clone(), &balls).unwrap();
         sim2.advance(SimTime { cycle: 1, tau: 0.0 }, &mut ())

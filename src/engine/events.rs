@@ -16,7 +16,8 @@ impl Simulation {
         let t = self.s.now;
         self.stream(i, t);
         self.stream(j, t);
-        let (pi, pj) = (self.s.particles[i], self.s.particles[j]);
+        let (pi, pj) = (self.s.hot[i], self.s.hot[j]);
+        let (ci, cj) = (self.s.cold[i], self.s.cold[j]);
         let (si, sj) = (self.sphere(&pi), self.sphere(&pj));
         let dr = pi.r - pj.r;
         let dist = dr.length();
@@ -24,12 +25,12 @@ impl Simulation {
         let n = dr / dist;
         let (a, b, out, tc) = contact::pair_contact(
             &self.world,
-            Body { v: pi.v, w: pi.w },
-            Body { v: pj.v, w: pj.w },
+            Body { v: pi.v, w: ci.w },
+            Body { v: pj.v, w: cj.w },
             (si, sj),
             n,
             t,
-            pi.t_coll.max(pj.t_coll),
+            ci.t_coll.max(cj.t_coll),
         );
         match out {
             Some(o) => {
@@ -45,11 +46,12 @@ impl Simulation {
                     self.s.stats.tc_elastic += 1;
                 }
                 for (k, body) in [(i, a), (j, b)] {
-                    let p = &mut self.s.particles[k];
-                    p.v = body.v;
-                    p.w = body.w;
-                    p.t_coll = t;
-                    p.count = p.count.wrapping_add(1);
+                    let h = &mut self.s.hot[k];
+                    h.v = body.v;
+                    h.count = h.count.wrapping_add(1);
+                    let c = &mut self.s.cold[k];
+                    c.w = body.w;
+                    c.t_coll = t;
                 }
                 sink.collision(&CollisionRecord {
                     time: self.time(),
@@ -88,7 +90,8 @@ impl Simulation {
     ) -> Result<(), SimError> {
         let t = self.s.now;
         self.stream(i, t);
-        let p = self.s.particles[i];
+        let p = self.s.hot[i];
+        let pc = self.s.cold[i];
         let sphere = self.sphere(&p);
         let world = &self.world;
         let c = world.container;
@@ -120,13 +123,15 @@ impl Simulation {
         } = contact::wall_contact(
             world,
             w,
-            Body { v: p.v, w: p.w },
+            Body { v: p.v, w: pc.w },
             sphere,
             phase,
             t,
-            p.t_coll,
+            pc.t_coll,
         );
-        let q = &mut self.s.particles[i];
+        let position_correction = world.position_correction;
+        let q = &mut self.s.hot[i];
+        let qc = &mut self.s.cold[i];
         q.r = r;
         match out {
             Some(o) => {
@@ -150,14 +155,10 @@ impl Simulation {
                     self.s.stats.floor_recoils += 1;
                 }
                 q.v = a.v;
-                q.w = a.w;
-                q.t_coll = t;
                 q.count = q.count.wrapping_add(1);
-                q.touching = if self.world.position_correction {
-                    Some(w)
-                } else {
-                    None
-                };
+                qc.w = a.w;
+                qc.t_coll = t;
+                qc.touching = if position_correction { Some(w) } else { None };
                 sink.collision(&CollisionRecord {
                     time: self.time(),
                     kind,
@@ -175,7 +176,7 @@ impl Simulation {
             }
             None => {
                 self.s.stats.grazing += 1;
-                q.touching = None;
+                qc.touching = None;
             }
         }
         self.refresh_own(i);
@@ -188,12 +189,12 @@ impl Simulation {
         let Some(grid) = &mut self.s.grid else {
             return Ok(());
         };
-        let old = self.s.particles[i].cell;
+        let old = self.s.cold[i].cell;
         let mut new = old;
         new[axis] += dir as i32;
         if !grid.contains(new) {
             self.s.stats.escapes += 1;
-            let r = self.state_of(&self.s.particles[i]).r;
+            let r = self.state_of(i).r;
             return Err(SimError::Escape {
                 particle: self.s.ids[i],
                 time: self.time().absolute(self.world.period),
@@ -202,7 +203,7 @@ impl Simulation {
         }
         grid.remove(i as u32, old);
         grid.insert(i as u32, new);
-        self.s.particles[i].cell = new;
+        self.s.cold[i].cell = new;
         self.s.stats.cell_crossings += 1;
         self.refresh_cross(i);
         self.predict_after(i, Some((axis, dir)));

@@ -34,8 +34,8 @@ use crate::physics::collision::{self, Sphere};
 use crate::predict::plate::Oscillator;
 use grid::Grid;
 pub use ledger::{Ledger, Stats};
-use particle::Particle;
 pub use particle::ParticleState;
+use particle::{Cold, Hot, Particle};
 use queue::{EventKind, EventQueue};
 pub use sink::{CollisionRecord, SimTime, Sink};
 pub use world::{CollisionKind, Container, Drive, ParticleOrder, QueueKind, WallId, Walls, World};
@@ -78,9 +78,28 @@ const PLATE_BAND_MARGIN: f64 = 0.01;
 /// How far outside the container a centre may be before it counts as an escape.
 const ESCAPE_TOL: f64 = 1e-6;
 
-/// What evolves in a simulation besides its event queue.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// What evolves in a simulation besides its event queue. A particle's state is in two arrays
+/// of one slot each: what pair searches read (`hot`) and the rest (`cold`).
+#[derive(Debug, Clone)]
 struct Evolving {
+    hot: Vec<Hot>,
+    cold: Vec<Cold>,
+    grid: Option<Grid>,
+    now: f64,
+    cycle: u64,
+    stats: Stats,
+    ledger: Ledger,
+    processed: u64,
+    check_at: u64,
+    check_time: SimTime,
+    /// The particle in each slot (slot -> the index the world knows it by); particles are
+    /// stored in space-filling-curve order of their cells (docs/physics.md §4.10).
+    ids: Vec<u32>,
+}
+
+/// [`Evolving`] as checkpoints store it, one record per particle.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SavedState {
     particles: Vec<Particle>,
     grid: Option<Grid>,
     now: f64,
@@ -90,9 +109,7 @@ struct Evolving {
     processed: u64,
     check_at: u64,
     check_time: SimTime,
-    /// The particle in each slot of `particles` (slot -> the index the world knows it by);
-    /// particles are stored in space-filling-curve order of their cells (docs/physics.md
-    /// §4.10). Absent in checkpoints written before: the identity.
+    /// Slot -> index, as `Evolving::ids`. Absent in checkpoints written before: the identity.
     #[serde(default)]
     ids: Vec<u32>,
 }
@@ -101,7 +118,7 @@ struct Evolving {
 /// Restoring it into a simulation of the same world continues bitwise identically.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EngineState {
-    state: Evolving,
+    state: SavedState,
     events: Vec<queue::Event>,
     seq: u64,
 }
@@ -169,13 +186,13 @@ impl Simulation {
         }
         let c = world.container;
         let osc = oscillator(&world);
-        let mut particles = memory::with_capacity(initial.len());
-        particles.extend(
-            initial
-                .iter()
-                .zip(radii)
-                .map(|(s, &r)| Particle::at_rest_in_time(s, r as f32, NEVER)),
-        );
+        let mut hot = memory::with_capacity(initial.len());
+        let mut cold = memory::with_capacity(initial.len());
+        for (s, &r) in initial.iter().zip(radii) {
+            let (h, c) = particle::at_rest_in_time(s, r as f32, NEVER);
+            hot.push(h);
+            cold.push(c);
+        }
         let grid = if world.pairs && initial.len() > 1 {
             let (z_lo, z_hi) = c.z_range();
             let lo = DVec3::new(0.0, 0.0, z_lo);
@@ -198,7 +215,8 @@ impl Simulation {
             slots: identity.clone(),
             s: Evolving {
                 ids: identity,
-                particles,
+                hot,
+                cold,
                 grid,
                 now: 0.0,
                 cycle: 0,
@@ -211,24 +229,23 @@ impl Simulation {
         };
         sim.validate_initial()?;
         sim.s.ledger.initial = sim.energy().0;
-        for i in 0..sim.s.particles.len() {
+        let n = sim.len();
+        for i in 0..n {
             if let Some(g) = &mut sim.s.grid {
-                let cell = g.cell_of(sim.s.particles[i].r).ok_or_else(|| {
-                    SimError::InitialState(format!(
-                        "particle {i} at {} is outside the box",
-                        sim.s.particles[i].r
-                    ))
+                let r = sim.s.hot[i].r;
+                let cell = g.cell_of(r).ok_or_else(|| {
+                    SimError::InitialState(format!("particle {i} at {r} is outside the box"))
                 })?;
                 g.insert(i as u32, cell);
-                sim.s.particles[i].cell = cell;
+                sim.s.cold[i].cell = cell;
             }
         }
         sim.check_pair_overlaps()?;
-        for i in 0..sim.s.particles.len() {
+        for i in 0..n {
             sim.refresh_own(i);
             sim.refresh_cross(i);
         }
-        for i in 0..sim.s.particles.len() {
+        for i in 0..n {
             sim.predict(i);
         }
         Ok(sim)
@@ -236,8 +253,25 @@ impl Simulation {
 
     /// The evolving state, for a checkpoint.
     pub fn save_state(&self) -> EngineState {
+        let s = &self.s;
         EngineState {
-            state: self.s.clone(),
+            state: SavedState {
+                particles: s
+                    .hot
+                    .iter()
+                    .zip(&s.cold)
+                    .map(|(h, c)| Particle::join(h, c))
+                    .collect(),
+                grid: s.grid.clone(),
+                now: s.now,
+                cycle: s.cycle,
+                stats: s.stats.clone(),
+                ledger: s.ledger.clone(),
+                processed: s.processed,
+                check_at: s.check_at,
+                check_time: s.check_time,
+                ids: s.ids.clone(),
+            },
             events: self.queue.events(),
             seq: self.queue.seq(),
         }
@@ -253,14 +287,35 @@ impl Simulation {
                 "the checkpoint does not match the scene".into(),
             ));
         }
-        let mut s = saved.state;
-        s.particles = memory::copied(&s.particles);
-        if s.ids.is_empty() {
-            s.ids = (0..n as u32).collect();
+        let saved_state = saved.state;
+        let mut hot = memory::with_capacity(n);
+        let mut cold = memory::with_capacity(n);
+        for p in &saved_state.particles {
+            let (h, c) = p.split();
+            hot.push(h);
+            cold.push(c);
         }
-        let slots = order::inverse(&s.ids).ok_or_else(|| {
+        let ids = if saved_state.ids.is_empty() {
+            (0..n as u32).collect()
+        } else {
+            saved_state.ids
+        };
+        let slots = order::inverse(&ids).ok_or_else(|| {
             SimError::InitialState("the checkpoint's particle order is not a permutation".into())
         })?;
+        let s = Evolving {
+            hot,
+            cold,
+            grid: saved_state.grid,
+            now: saved_state.now,
+            cycle: saved_state.cycle,
+            stats: saved_state.stats,
+            ledger: saved_state.ledger,
+            processed: saved_state.processed,
+            check_at: saved_state.check_at,
+            check_time: saved_state.check_time,
+            ids,
+        };
         let queue =
             EventQueue::from_parts(n, world.event_queue.calendar(n), saved.events, saved.seq);
         Ok(Simulation {
@@ -274,8 +329,8 @@ impl Simulation {
 
     fn validate_initial(&self) -> Result<(), SimError> {
         let z_box = self.z_box(0.0);
-        for (i, p) in self.s.particles.iter().enumerate() {
-            if !(p.r.is_finite() && p.v.is_finite() && p.w.is_finite()) {
+        for (i, (p, c)) in self.s.hot.iter().zip(&self.s.cold).enumerate() {
+            if !(p.r.is_finite() && p.v.is_finite() && c.w.is_finite()) {
                 return Err(SimError::InitialState(format!(
                     "particle {i} has a non-finite position, velocity or spin"
                 )));
@@ -298,12 +353,12 @@ impl Simulation {
         let Some(grid) = &self.s.grid else {
             return Ok(());
         };
-        let particles = &self.s.particles;
-        for (i, p) in particles.iter().enumerate() {
+        let hot = &self.s.hot;
+        for (i, p) in hot.iter().enumerate() {
             let mut overlap = None;
-            grid.for_neighbours(p.cell, |j| {
+            grid.for_neighbours(self.s.cold[i].cell, |j| {
                 let j = j as usize;
-                let q = &particles[j];
+                let q = &hot[j];
                 let d2 = (f64::from(p.radius) + f64::from(q.radius)).powi(2) * (1.0 - 1e-12);
                 if j > i && overlap.is_none() && (p.r - q.r).length_squared() < d2 {
                     overlap = Some(j);
@@ -330,10 +385,10 @@ impl Simulation {
         &self.s.ledger
     }
     pub fn len(&self) -> usize {
-        self.s.particles.len()
+        self.s.hot.len()
     }
     pub fn is_empty(&self) -> bool {
-        self.s.particles.is_empty()
+        self.s.hot.is_empty()
     }
     /// The current time.
     pub fn time(&self) -> SimTime {
@@ -351,20 +406,20 @@ impl Simulation {
         self.world.container.omega * t
     }
 
-    /// The stored particle of index `i`.
+    /// The slot of particle `i`.
     #[inline]
-    fn particle(&self, i: usize) -> &Particle {
-        &self.s.particles[self.slots[i] as usize]
+    fn slot(&self, i: usize) -> usize {
+        self.slots[i] as usize
     }
 
     /// State of particle `i` at the current time (a copy; the stored state stays lazy).
     pub fn state(&self, i: usize) -> ParticleState {
-        self.state_of(self.particle(i))
+        self.state_of(self.slot(i))
     }
 
     /// Radius of particle `i`.
     pub fn radius(&self, i: usize) -> f64 {
-        self.particle(i).radius.into()
+        self.s.hot[self.slot(i)].radius.into()
     }
 
     /// The radii of all particles, in order.
@@ -374,7 +429,7 @@ impl Simulation {
 
     /// Size and mass of a particle.
     #[inline]
-    fn sphere(&self, p: &Particle) -> Sphere {
+    fn sphere(&self, p: &Hot) -> Sphere {
         let radius = f64::from(p.radius);
         Sphere {
             radius,
@@ -386,31 +441,36 @@ impl Simulation {
     /// index checks of one `state` per particle: the band measurement takes 20 per cycle).
     pub fn snapshot(&self, out: &mut Vec<ParticleState>) {
         out.clear();
-        out.extend((0..self.len()).map(|i| self.state_of(self.particle(i))));
+        out.extend((0..self.len()).map(|i| self.state_of(self.slot(i))));
+    }
+
+    /// The state of the particle in `slot` at the current time.
+    #[inline]
+    fn state_of(&self, slot: usize) -> ParticleState {
+        let (r, v) = self.flight(&self.s.hot[slot], self.s.now);
+        ParticleState {
+            r,
+            v,
+            w: self.s.cold[slot].w,
+        }
     }
 
     #[inline]
-    fn state_of(&self, p: &Particle) -> ParticleState {
-        let (r, v) = self.flight(p, self.s.now);
-        ParticleState { r, v, w: p.w }
-    }
-
-    #[inline]
-    fn flight(&self, p: &Particle, t: f64) -> (DVec3, DVec3) {
+    fn flight(&self, p: &Hot, t: f64) -> (DVec3, DVec3) {
         p.flight(t, self.world.gravity)
     }
 
-    /// Move particle `i`'s stored state to time `t`.
+    /// Move the stored state of the particle in slot `i` to time `t`.
     #[inline]
     fn stream(&mut self, i: usize, t: f64) {
-        let p = self.s.particles[i];
+        let p = self.s.hot[i];
         if p.t != t {
             let (r, v) = self.flight(&p, t);
-            let q = &mut self.s.particles[i];
+            let q = &mut self.s.hot[i];
             q.r = r;
             q.v = v;
             q.t = t;
-            q.touching = None;
+            self.s.cold[i].touching = None;
         }
     }
 
@@ -421,9 +481,9 @@ impl Simulation {
         let (mut e, mut scale) = (0.0, 0.0);
         // In index order, so that the sums do not depend on where particles are stored.
         for i in 0..self.len() {
-            let p = self.particle(i);
-            let s = self.state_of(p);
-            let sphere = self.sphere(p);
+            let slot = self.slot(i);
+            let s = self.state_of(slot);
+            let sphere = self.sphere(&self.s.hot[slot]);
             let k = collision::kinetic_energy(s.v, s.w, sphere);
             let pe = -sphere.mass * g.dot(s.r);
             e += k + pe;
@@ -487,7 +547,7 @@ impl Simulation {
             self.s.now = ev.time.max(self.s.now);
             match ev.kind {
                 EventKind::Pair { j, count_j } => {
-                    if self.s.particles[j as usize].count != count_j {
+                    if self.s.hot[j as usize].count != count_j {
                         self.s.stats.repredictions += 1;
                         self.predict(i);
                         continue;
@@ -504,7 +564,7 @@ impl Simulation {
                 EventKind::Cell { axis, dir } => self.cell_crossing(i, axis as usize, dir)?,
             }
             self.s.processed += 1;
-            self.s.particles[i].recent += 1;
+            self.s.cold[i].recent += 1;
             if self.s.processed >= self.s.check_at {
                 self.check_rate()?;
             }
@@ -524,9 +584,9 @@ impl Simulation {
         let ahead = self.queue.lookahead();
         let runners_up = self.queue.runners_up().iter().map(|ev| ev.i);
         for i in runners_up.chain(ahead) {
-            if let Some(p) = self.s.particles.get(i as usize) {
-                queue::prefetch(p);
-                queue::prefetch(&p.w);
+            if let (Some(h), Some(c)) = (self.s.hot.get(i as usize), self.s.cold.get(i as usize)) {
+                queue::prefetch(h);
+                queue::prefetch(c);
             }
         }
     }
@@ -534,12 +594,12 @@ impl Simulation {
     fn check_rate(&mut self) -> Result<(), SimError> {
         let period = self.world.period;
         let dt = self.time().absolute(period) - self.s.check_time.absolute(period);
-        let every = check_every(self.s.particles.len());
+        let every = check_every(self.len());
         let events = self.s.processed - (self.s.check_at - every);
-        let rate = events as f64 / (self.s.particles.len() as f64 * dt);
+        let rate = events as f64 / (self.len() as f64 * dt);
         if rate > self.world.max_event_rate {
             let mut busy: Vec<(usize, u32)> = (0..self.len())
-                .map(|i| (i, self.particle(i).recent))
+                .map(|i| (i, self.s.cold[self.slot(i)].recent))
                 .collect();
             busy.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
             let busiest = busy
@@ -555,8 +615,8 @@ impl Simulation {
                 busiest,
             });
         }
-        for p in &mut self.s.particles {
-            p.recent = 0;
+        for c in &mut self.s.cold {
+            c.recent = 0;
         }
         self.s.check_time = self.time();
         self.s.check_at = self.s.processed + every;
@@ -572,7 +632,7 @@ impl Simulation {
         self.s.ledger.audit(e, scale);
         let mut first_escape = None;
         let z_box = self.z_box(self.s.now);
-        for i in 0..self.s.particles.len() {
+        for i in 0..self.len() {
             let s = self.state(i);
             let rad = self.radius(i);
             if let Some((_, gap)) = self.worst_wall_gap(s.r, rad, z_box) {
@@ -585,11 +645,11 @@ impl Simulation {
             if let Some(grid) = &self.s.grid {
                 let mut worst = 0.0f64;
                 let slot = self.slots[i];
-                grid.for_neighbours(self.particle(i).cell, |j| {
+                grid.for_neighbours(self.s.cold[slot as usize].cell, |j| {
                     if j > slot {
-                        let q = &self.s.particles[j as usize];
+                        let q = &self.s.hot[j as usize];
                         let contact = rad + f64::from(q.radius);
-                        worst = worst.min((s.r - self.state_of(q).r).length() - contact);
+                        worst = worst.min((s.r - self.state_of(j as usize).r).length() - contact);
                     }
                 });
                 self.s.stats.min_gap = self.s.stats.min_gap.min(worst);

@@ -40,18 +40,18 @@ fn morton(c: [i32; 3]) -> u64 {
 impl Simulation {
     /// Whether particles are renumbered at rebases.
     pub(super) fn reorders(&self) -> bool {
-        self.s.grid.is_some() && self.world.particle_order.reorders(self.s.particles.len())
+        self.s.grid.is_some() && self.world.particle_order.reorders(self.len())
     }
 
     /// Store the particles in Morton order of their cells (ties: the order they had).
     pub(super) fn renumber(&mut self) {
-        let n = self.s.particles.len();
+        let n = self.len();
         let mut keys: Vec<(u64, u32)> = self
             .s
-            .particles
+            .cold
             .iter()
             .enumerate()
-            .map(|(k, p)| (morton(p.cell), k as u32))
+            .map(|(k, c)| (morton(c.cell), k as u32))
             .collect();
         keys.sort_unstable();
         if keys
@@ -65,13 +65,16 @@ impl Simulation {
         for (new, &(_, old)) in keys.iter().enumerate() {
             new_of_old[old as usize] = new as u32;
         }
-        let mut particles = memory::with_capacity(n);
-        particles.extend(keys.iter().map(|&(_, old)| {
-            let mut p = self.s.particles[old as usize];
-            p.pair = p.pair.relabelled(&new_of_old);
-            p
+        let mut hot = memory::with_capacity(n);
+        hot.extend(keys.iter().map(|&(_, old)| self.s.hot[old as usize]));
+        self.s.hot = hot;
+        let mut cold = memory::with_capacity(n);
+        cold.extend(keys.iter().map(|&(_, old)| {
+            let mut c = self.s.cold[old as usize];
+            c.pair = c.pair.relabelled(&new_of_old);
+            c
         }));
-        self.s.particles = particles;
+        self.s.cold = cold;
         let ids: Vec<u32> = keys
             .iter()
             .map(|&(_, old)| self.s.ids[old as usize])

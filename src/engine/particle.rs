@@ -1,18 +1,16 @@
-//! What the engine stores per particle: [`Particle`], whose position and velocity are those at
-//! its own time (lazy update) with the caches of its next events, the [`PairCache`] of its last
-//! neighbour search, and [`ParticleState`], a particle's state at a common time.
+//! What the engine stores per particle, in two arrays: [`Hot`], what a pair search reads of
+//! every neighbour (position and velocity at the particle's own time, that time, its collision
+//! count, its radius: one cache line), and [`Cold`], its spin and the caches of its next events
+//! with the [`PairCache`] of its last neighbour search; [`Particle`], the two together as
+//! checkpoints store them; and [`ParticleState`], a particle's state at a common time.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::WallId;
 
-/// A particle's stored state; position and velocity are those at its own time `t`.
-///
-/// Laid out for the pair search: what it reads of every neighbour (position, velocity, own
-/// time, collision count, radius) fills the first 64 bytes, one cache line.
+/// A particle's stored state as checkpoints hold it: [`Hot`] and [`Cold`] in one record.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[repr(C, align(64))]
 pub struct Particle {
     pub r: DVec3,
     pub v: DVec3,
@@ -20,9 +18,8 @@ pub struct Particle {
     pub t: f64,
     /// Collision count, for event invalidation.
     pub count: u32,
-    /// Radius. An f32 so that it fits the first cache line; scenes draw radii that are f32
-    /// values (`scene::radius_on_f32_grid`), so it holds the radius exactly. Absent in
-    /// checkpoints written before spheres had sizes: all were 0.5 then.
+    /// Radius (see [`Hot::radius`]). Absent in checkpoints written before spheres had sizes:
+    /// all were 0.5 then.
     #[serde(default = "half")]
     pub radius: f32,
     /// Angular velocity.
@@ -52,14 +49,95 @@ pub struct Particle {
     pub(super) pair: PairCache,
 }
 
+/// What a pair search reads of every neighbour, in one cache line; position and velocity are
+/// those at the particle's own time `t` (lazy update).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
+pub struct Hot {
+    pub r: DVec3,
+    pub v: DVec3,
+    /// The particle's own time.
+    pub t: f64,
+    /// Collision count, for event invalidation.
+    pub count: u32,
+    /// Radius. An f32 so that it fits the cache line; scenes draw radii that are f32 values
+    /// (`scene::radius_on_f32_grid`), so it holds the radius exactly.
+    pub radius: f32,
+}
+
+/// The rest of a particle's state: its spin, its last collision and the caches of its next
+/// events (see [`Particle`] for each field).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
+pub struct Cold {
+    pub w: DVec3,
+    pub t_coll: f64,
+    pub(super) cell: [i32; 3],
+    pub(super) touching: Option<WallId>,
+    pub(super) own: Option<(f64, WallId, bool)>,
+    pub(super) plate_bound: Option<f64>,
+    pub(super) cross: Option<(f64, u8, i8)>,
+    pub(super) recent: u32,
+    pub(super) pair: PairCache,
+}
+
+const _: () = assert!(std::mem::size_of::<Hot>() == 64);
+const _: () = assert!(std::mem::size_of::<Cold>() == 128);
+
+impl Particle {
+    /// The two parts of the record.
+    pub(super) fn split(&self) -> (Hot, Cold) {
+        (
+            Hot {
+                r: self.r,
+                v: self.v,
+                t: self.t,
+                count: self.count,
+                radius: self.radius,
+            },
+            Cold {
+                w: self.w,
+                t_coll: self.t_coll,
+                cell: self.cell,
+                touching: self.touching,
+                own: self.own,
+                plate_bound: self.plate_bound,
+                cross: self.cross,
+                recent: self.recent,
+                pair: self.pair,
+            },
+        )
+    }
+
+    /// The record of a particle's two parts.
+    pub(super) fn join(h: &Hot, c: &Cold) -> Particle {
+        Particle {
+            r: h.r,
+            v: h.v,
+            t: h.t,
+            count: h.count,
+            radius: h.radius,
+            w: c.w,
+            t_coll: c.t_coll,
+            cell: c.cell,
+            touching: c.touching,
+            own: c.own,
+            plate_bound: c.plate_bound,
+            cross: c.cross,
+            recent: c.recent,
+            pair: c.pair,
+        }
+    }
+}
+
 /// The earliest pair contact found by a particle's last neighbour search: clock time, partner,
 /// and the partner's collision count then. A cell crossing does not change the particle's
 /// trajectory, so after one only the newly adjacent cells need a search: contacts with the
 /// rest of the neighbourhood are what the last search found, and its earliest is kept here. A
 /// partner that has collided since makes the cache useless (its next-earliest contact is not
 /// kept), and the whole neighbourhood is searched again. Stored in 16 bytes with the partner
-/// index as the tag, so that the particle record stays three cache lines; the time stays
-/// finite for JSON checkpoints.
+/// index as the tag, so that [`Cold`] stays two cache lines; the time stays finite for JSON
+/// checkpoints.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub(super) struct PairCache {
     pub(super) t: f64,
@@ -119,8 +197,6 @@ impl Default for PairCache {
     }
 }
 
-const _: () = assert!(std::mem::size_of::<Particle>() == 192);
-
 /// A copy of one particle's state at a common time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ParticleState {
@@ -129,18 +205,20 @@ pub struct ParticleState {
     pub w: DVec3,
 }
 
-impl Particle {
-    /// A particle of radius `radius` at time 0 in `state`, with empty caches and no collision
-    /// yet (its last collision at `t_coll`, "long ago").
-    pub(super) fn at_rest_in_time(state: &ParticleState, radius: f32, t_coll: f64) -> Particle {
-        Particle {
+/// A particle of radius `radius` at time 0 in `state`, with empty caches and no collision yet
+/// (its last collision at `t_coll`, "long ago").
+pub(super) fn at_rest_in_time(state: &ParticleState, radius: f32, t_coll: f64) -> (Hot, Cold) {
+    (
+        Hot {
             r: state.r,
             v: state.v,
-            w: state.w,
             t: 0.0,
-            t_coll,
             count: 0,
             radius,
+        },
+        Cold {
+            w: state.w,
+            t_coll,
             cell: [0; 3],
             touching: None,
             own: None,
@@ -148,30 +226,32 @@ impl Particle {
             cross: None,
             recent: 0,
             pair: PairCache::default(),
-        }
-    }
+        },
+    )
+}
 
+impl Hot {
     /// Position and velocity at time `t` of free flight under gravity `g` from the stored state.
     #[inline]
     pub(super) fn flight(&self, t: f64, g: DVec3) -> (DVec3, DVec3) {
         let s = t - self.t;
         (self.r + self.v * s + 0.5 * g * s * s, self.v + g * s)
     }
+}
 
-    /// Shift every stored time (own time, last collision, cached event times) back by `dt`:
-    /// the clock's rebasing. Positions and velocities stay as stored.
-    pub(super) fn shift_times(&mut self, dt: f64) {
-        self.t -= dt;
-        self.t_coll -= dt;
-        if let Some(o) = &mut self.own {
-            o.0 -= dt;
-        }
-        if let Some(c) = &mut self.cross {
-            c.0 -= dt;
-        }
-        if let Some(Some(_)) = self.pair.get() {
-            self.pair.t -= dt;
-        }
+/// Shift every stored time of a particle (own time, last collision, cached event times) back
+/// by `dt`: the clock's rebasing. Positions and velocities stay as stored.
+pub(super) fn shift_times(h: &mut Hot, c: &mut Cold, dt: f64) {
+    h.t -= dt;
+    c.t_coll -= dt;
+    if let Some(o) = &mut c.own {
+        o.0 -= dt;
+    }
+    if let Some(x) = &mut c.cross {
+        x.0 -= dt;
+    }
+    if let Some(Some(_)) = c.pair.get() {
+        c.pair.t -= dt;
     }
 }
 
@@ -195,35 +275,35 @@ mod tests {
             PairCache::of(Some((0.25, 7, 3))).get(),
             Some(Some((0.25, 7, 3)))
         );
-        // The record stays three cache lines, the neighbour's fields in the first.
-        assert_eq!(std::mem::size_of::<Particle>(), 192);
-        assert_eq!(std::mem::offset_of!(Particle, count), 56);
-        assert_eq!(std::mem::offset_of!(Particle, radius), 60);
+        // What a search reads of a neighbour is one cache line.
+        assert_eq!(std::mem::size_of::<Hot>(), 64);
+        assert_eq!(std::mem::offset_of!(Hot, radius), 60);
     }
 
     #[test]
     fn flight_is_the_parabola_and_times_shift_without_moving_the_ball() {
         let g = DVec3::new(0.0, 0.0, -1.0);
-        let mut p =
-            Particle::at_rest_in_time(&state([1.0, 2.0, 3.0], [0.5, 0.0, 2.0]), 0.5, -1e300);
-        let (r, v) = p.flight(2.0, g);
+        let (mut h, mut c) = at_rest_in_time(&state([1.0, 2.0, 3.0], [0.5, 0.0, 2.0]), 0.5, -1e300);
+        let (r, v) = h.flight(2.0, g);
         assert_eq!(r, DVec3::new(2.0, 2.0, 5.0));
         assert_eq!(v, DVec3::new(0.5, 0.0, 0.0));
-        p.own = Some((4.0, WallId::Bottom, true));
-        p.cross = Some((3.0, 2, 1));
-        p.pair = PairCache::of(Some((5.0, 1, 0)));
-        p.shift_times(1.5);
+        c.own = Some((4.0, WallId::Bottom, true));
+        c.cross = Some((3.0, 2, 1));
+        c.pair = PairCache::of(Some((5.0, 1, 0)));
+        shift_times(&mut h, &mut c, 1.5);
         assert_eq!(
-            (p.t, p.own.map(|o| o.0), p.cross.map(|c| c.0)),
+            (h.t, c.own.map(|o| o.0), c.cross.map(|x| x.0)),
             (-1.5, Some(2.5), Some(1.5))
         );
-        assert_eq!(p.pair.get(), Some(Some((3.5, 1, 0))));
+        assert_eq!(c.pair.get(), Some(Some((3.5, 1, 0))));
         // The same instant, now 0.5 on the shifted clock: the same place.
-        let (r2, v2) = p.flight(0.5, g);
+        let (r2, v2) = h.flight(0.5, g);
         assert!((r2 - r).length() < 1e-15 && (v2 - v).length() < 1e-15);
         // An empty cache has no time to shift.
-        p.pair = PairCache::of(None);
-        p.shift_times(1.0);
-        assert_eq!(p.pair.get(), Some(None));
+        c.pair = PairCache::of(None);
+        shift_times(&mut h, &mut c, 1.0);
+        assert_eq!(c.pair.get(), Some(None));
+        // The record of the two parts splits back into them.
+        assert_eq!(Particle::join(&h, &c).split(), (h, c));
     }
 }
