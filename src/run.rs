@@ -416,6 +416,7 @@ pub fn run_sim(
     } else {
         f64::INFINITY
     };
+    sim.stop_on(opts.stop.clone());
     let mut sched =
         schedule.unwrap_or_else(|| Schedule::starting_at(sim.time(), period, frame_step, phases));
     // Half the frame interval of the displacement estimator (reduced), if it is used.
@@ -485,9 +486,16 @@ pub fn run_sim(
             target = now;
         }
         let mut fan = Fanout(observers);
-        if let Err(e) = sim.advance(target, &mut fan) {
-            error = Some(e.to_string());
-            break;
+        match sim.advance(target, &mut fan) {
+            Ok(()) => {}
+            Err(SimError::Stopped { .. }) => {
+                interrupted = true;
+                break;
+            }
+            Err(e) => {
+                error = Some(e.to_string());
+                break;
+            }
         }
         let at_sample = target == sample_t && target < end;
         let is_sample = opts.samples && at_sample;

@@ -364,3 +364,38 @@ fn overlapping_initial_balls_are_refused() {
     ];
     assert!(Simulation::new(free_world(0.9, 0.5), &apart).is_ok());
 }
+
+/// An interrupt is answered between events, not only at the run's next observation: a run
+/// whose stop flag is set before it starts stops at the engine's first check (16 384 events),
+/// long before its first observation (the clock boundary at one time unit, ~10^5 collisions
+/// here), and is interrupted, not failed. Without that a bed collapsing on a static plate
+/// (docs/physics.md §9.3) ignored Ctrl-C for as long as one period took.
+#[test]
+fn an_interrupt_stops_the_run_between_events() {
+    let s = setup(
+        "cooling",
+        &["n=3000", "packing_fraction=0.3", "initial_speed=1.0"],
+    );
+    let opts = options(5.0 * s.world.period * s.units.time, 0.0);
+    opts.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let mut sim = s.simulation().unwrap();
+    let summary = run_sim(&s, &mut sim, None, &opts, &mut [], None);
+    assert!(
+        summary.interrupted && summary.error.is_none(),
+        "{summary:?}"
+    );
+    assert!(
+        summary.collisions < 20_000,
+        "{} collisions",
+        summary.collisions
+    );
+    assert!(summary.sim_time_s < s.world.period * s.units.time);
+    // It stopped between events: a consistent state that continues to the end.
+    let more = options(opts.duration_s, 0.0);
+    let rest = run_sim(&s, &mut sim, None, &more, &mut [], None);
+    assert!(rest.error.is_none() && !rest.interrupted, "{rest:?}");
+    // Five periods have far more collisions than the stopped run had: the observation it
+    // would otherwise have waited for was far away.
+    assert!(rest.collisions > 100_000, "{} collisions", rest.collisions);
+    assert!(rest.min_gap_d > -1e-9 && rest.energy_ledger_max_rel_error < 1e-9);
+}

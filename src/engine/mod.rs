@@ -27,6 +27,9 @@ pub mod queue;
 pub mod sink;
 pub mod world;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -65,6 +68,10 @@ pub enum SimError {
     },
     #[error("particle {particle} has a non-finite state at t = {time:.6} (reduced)")]
     NonFinite { particle: u32, time: f64 },
+    /// The stop flag was set ([`Simulation::stop_on`]): the simulation stopped between two
+    /// events, consistent, at `time`.
+    #[error("stopped at t = {time:.6} (reduced)")]
+    Stopped { time: f64 },
 }
 
 /// "Long ago": the last-collision time of a ball that has not collided (finite, so that
@@ -151,6 +158,8 @@ pub struct Simulation {
     s: Evolving,
     /// Each particle's slot (index -> slot), the inverse of `s.ids`.
     slots: Vec<u32>,
+    /// Checked between events (at the run-away checks): set, the simulation stops.
+    stop: Option<Arc<AtomicBool>>,
 }
 
 impl Simulation {
@@ -212,6 +221,7 @@ impl Simulation {
             world,
             osc,
             queue,
+            stop: None,
             slots: identity.clone(),
             s: Evolving {
                 ids: identity,
@@ -324,6 +334,7 @@ impl Simulation {
             queue,
             s,
             slots,
+            stop: None,
         })
     }
 
@@ -371,6 +382,13 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    /// Stop at the first run-away check (at least every 16 384 events) after `flag` is set,
+    /// with [`SimError::Stopped`]: a run that spends a long time between two observations
+    /// still answers an interrupt within seconds.
+    pub fn stop_on(&mut self, flag: Arc<AtomicBool>) {
+        self.stop = Some(flag);
     }
 
     // ----- accessors -----
@@ -567,6 +585,15 @@ impl Simulation {
             self.s.cold[i].recent += 1;
             if self.s.processed >= self.s.check_at {
                 self.check_rate()?;
+                if self
+                    .stop
+                    .as_ref()
+                    .is_some_and(|f| f.load(Ordering::Relaxed))
+                {
+                    return Err(SimError::Stopped {
+                        time: self.time().absolute(self.world.period),
+                    });
+                }
             }
         }
         self.s.now = t_end;
