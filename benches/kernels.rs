@@ -1,4 +1,4 @@
-//! Criterion benches of the engine's hot kernels (issue 6): pair prediction, the plate root and
+//! Criterion benches of the engine's hot kernels: pair prediction, the plate root and
 //! its pre-filter bound, the Walton collision operator, the event queue, and the cell exit.
 //! Each works through a fixed batch of random inputs drawn once from a seeded generator, so
 //! that branch prediction sees realistic variety and every run measures the same work.

@@ -508,4 +508,28 @@ mod tests {
         assert_eq!((s.collisions, s.cost_ratio), (2, Some(1.5)));
         assert_eq!(s.settings, "tc=1e-4; median of 3 rounds");
     }
+
+    /// The frontier by hand: a row as fast and more accurate than another pushes it off, as
+    /// does one clearly faster and as accurate; a faster but less accurate row stays on beside
+    /// a slower accurate one; speeds within the noise count as alike.
+    #[test]
+    fn frontier_rows_are_those_no_other_row_beats() {
+        let knob = |sim_s_per_wall_s: f64, gap: f64, ledger: f64| BenchRow {
+            sim_s_per_wall_s,
+            min_gap_d: -gap,
+            ledger_rel_error: ledger,
+            ..row(1e6, 1)
+        };
+        let mut rows = [
+            knob(1.00, 1e-9, 1e-10), // accurate and slow: on
+            knob(1.02, 1e-6, 1e-10), // as fast as the first (noise), less accurate: off
+            knob(2.00, 1e-6, 1e-10), // twice as fast, less accurate: on
+            knob(2.00, 1e-6, 1e-8),  // as fast as the third, worse ledger: off
+            knob(1.50, 1e-5, 1e-10), // slower than the third and less accurate: off
+            knob(0.50, 1e-13, 0.0),  // slowest, accurate to round-off: on
+        ];
+        mark_frontier(&mut rows);
+        let on: Vec<bool> = rows.iter().map(|r| r.frontier.unwrap_or(false)).collect();
+        assert_eq!(on, [true, false, true, false, false, true]);
+    }
 }

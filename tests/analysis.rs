@@ -231,43 +231,6 @@ fn map_speed_and_determinism() {
 }
 
 #[test]
-#[ignore = "timing: 10^9 iterations, run with --ignored --nocapture"]
-fn map_speed_report() {
-    for (method, n) in [
-        (MapMethod::Fast, 1_000_000_000u64),
-        (MapMethod::Plain, 100_000_000),
-    ] {
-        for threads in [1, 2] {
-            let t0 = std::time::Instant::now();
-            let r = run_map(&MapParams {
-                iterations: n,
-                method,
-                threads,
-                ..MapParams::default()
-            })
-            .unwrap();
-            let dt = t0.elapsed().as_secs_f64();
-            eprintln!(
-                "{method:?} threads {threads}: {n} iterations in {dt:.3} s = {:.3e} it/s (blocks {})",
-                n as f64 / dt,
-                r.blocks.len()
-            );
-        }
-    }
-    let conv = sidewall::map::compare::convergence(
-        0.01,
-        0.01,
-        &[1_000_000, 10_000_000, 100_000_000, 1_000_000_000],
-        1,
-        MapMethod::Fast,
-    )
-    .unwrap();
-    for c in conv {
-        eprintln!("{c:?}");
-    }
-}
-
-#[test]
 fn results_merge_like_a_single_accumulation() {
     let axis = map_axis(0.01, 0.01);
     let xs: Vec<f64> = {
@@ -351,7 +314,8 @@ fn results_merge_like_a_single_accumulation() {
         ..MapParams::default()
     })
     .unwrap();
-    assert!(g0.merge(&other).is_err());
+    let err = g0.merge(&other).unwrap_err().to_string();
+    assert!(err.contains("results of different measurements"), "{err}");
     // Serde round trip.
     let json = serde_json::to_string(&seeds).unwrap();
     let back: MeasurementResult = serde_json::from_str(&json).unwrap();

@@ -147,20 +147,163 @@ fn other_formats_are_named() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A saved engine state whose particle array does not fit its cell grid (a damaged or edited
-/// checkpoint) is refused with an error instead of indexing past the particles later.
+/// A damaged or edited engine state is refused on restore with an error that names what is
+/// wrong, never a panic later (an event naming particle 7000000 of 130 used to index past the
+/// queue) nor a run that goes on with a NaN until the escape check stops it.
 #[test]
-fn engine_state_with_a_grid_for_other_particles_is_refused() {
+fn damaged_engine_states_are_refused_naming_the_fault() {
+    use sidewall::engine::EngineState;
+    use toml::Value;
     let s = setup("monolayer", &[]);
-    let sim = s.simulation().unwrap();
-    let mut v = serde_json::to_value(sim.save_state()).unwrap();
-    let particles = v["state"]["particles"].as_array_mut().unwrap();
-    particles.pop();
-    let saved = serde_json::from_value(v).unwrap();
-    assert!(Simulation::restore(s.world.clone(), saved).is_err());
-    // The unedited state restores.
-    let saved = serde_json::from_value(serde_json::to_value(sim.save_state()).unwrap()).unwrap();
-    assert!(Simulation::restore(s.world, saved).is_ok());
+    let mut sim = s.simulation().unwrap();
+    // A few cycles in, so that particles have moved between cells and events of every kind
+    // are queued.
+    let opts = options(3.0 / s.params.frequency, 0.0);
+    assert!(run_sim(&s, &mut sim, None, &opts, &mut [], None)
+        .error
+        .is_none());
+    let good = Value::try_from(sim.save_state()).unwrap();
+    let n = sim.len() as i64;
+    fn particle(v: &mut Value, i: usize) -> &mut toml::Table {
+        v["state"]["particles"][i].as_table_mut().unwrap()
+    }
+    fn event(v: &mut Value, i: usize) -> &mut toml::Table {
+        v["events"][i].as_table_mut().unwrap()
+    }
+    fn first_pair(v: &Value) -> usize {
+        v["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|e| e["kind"].get("Pair").is_some())
+            .expect("a queued pair collision")
+    }
+    type Edit = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
+        (
+            "an event of a particle that does not exist",
+            Box::new(|v| {
+                event(v, 0).insert("i".into(), Value::Integer(7_000_000));
+            }),
+            "names particle 7000000; there are 130",
+        ),
+        (
+            "a NaN position",
+            Box::new(|v| {
+                particle(v, 3)["r"].as_array_mut().unwrap()[0] = Value::Float(f64::NAN);
+            }),
+            "particle 3 has a non-finite position",
+        ),
+        (
+            "an infinite spin",
+            Box::new(|v| {
+                particle(v, 5)["w"].as_array_mut().unwrap()[2] = Value::Float(f64::INFINITY);
+            }),
+            "particle 5 has a non-finite",
+        ),
+        (
+            "a zero radius",
+            Box::new(|v| {
+                particle(v, 2).insert("radius".into(), Value::Float(0.0));
+            }),
+            "particle 2 has radius 0",
+        ),
+        (
+            "one particle fewer than the grid has lists for",
+            Box::new(|v| {
+                v["state"]["particles"].as_array_mut().unwrap().pop();
+            }),
+            "129",
+        ),
+        (
+            "a particle recorded in another cell than its list",
+            Box::new(|v| {
+                let c = particle(v, 0)["cell"].as_array_mut().unwrap();
+                let x = c[0].as_integer().unwrap();
+                c[0] = Value::Integer(if x > 0 { x - 1 } else { x + 1 });
+            }),
+            "records cell",
+        ),
+        (
+            "a cell outside the grid",
+            Box::new(|v| {
+                particle(v, 0)["cell"].as_array_mut().unwrap()[2] = Value::Integer(100_000);
+            }),
+            "outside the grid",
+        ),
+        (
+            "two events of one particle",
+            Box::new(|v| {
+                let i = v["events"][0]["i"].clone();
+                event(v, 1).insert("i".into(), i);
+            }),
+            "has two queued events",
+        ),
+        (
+            "a collision partner that does not exist",
+            Box::new(move |v| {
+                let k = first_pair(v);
+                let kind = event(v, k)["kind"].as_table_mut().unwrap();
+                kind["Pair"]
+                    .as_table_mut()
+                    .unwrap()
+                    .insert("j".into(), Value::Integer(n));
+            }),
+            "names partner 130",
+        ),
+        (
+            "a particle order that is not a permutation",
+            Box::new(move |v| {
+                let ids: Vec<Value> = (0..n).map(|k| Value::Integer(k.min(n - 2))).collect();
+                v["state"]
+                    .as_table_mut()
+                    .unwrap()
+                    .insert("ids".into(), Value::Array(ids));
+            }),
+            "not a permutation",
+        ),
+        (
+            "a particle order of another length",
+            Box::new(|v| {
+                let ids: Vec<Value> = (0..7).map(Value::Integer).collect();
+                v["state"]
+                    .as_table_mut()
+                    .unwrap()
+                    .insert("ids".into(), Value::Array(ids));
+            }),
+            "lists 7 particles, not 130",
+        ),
+        (
+            "a NaN clock",
+            Box::new(|v| {
+                v["state"]
+                    .as_table_mut()
+                    .unwrap()
+                    .insert("now".into(), Value::Float(f64::NAN));
+            }),
+            "the clock reads NaN",
+        ),
+    ];
+    for (what, edit, needle) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        let saved: EngineState = v.try_into().unwrap();
+        let err = match Simulation::restore(s.world.clone(), saved) {
+            Ok(_) => panic!("{what}: restored"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            err.contains(needle),
+            "{what}: `{err}` does not say `{needle}`"
+        );
+    }
+    // The unedited state restores and continues.
+    let saved: EngineState = good.try_into().unwrap();
+    let mut again = Simulation::restore(s.world.clone(), saved).unwrap();
+    let opts = options(4.0 / s.params.frequency, 0.0);
+    assert!(run_sim(&s, &mut again, None, &opts, &mut [], None)
+        .error
+        .is_none());
 }
 
 /// With the displacement estimator a sample waits for its second frame; a checkpoint taken while

@@ -54,6 +54,21 @@ fn bad_inputs() -> Vec<(Vec<String>, &'static str)> {
         (s(&["run", "monolayer", "--set", "n=-5"]), "`n`"),
         (s(&["run", "monolayer", "--set", "n=0"]), "`n`"),
         (
+            s(&["run", "monolayer", "--set", "n=50000000"]),
+            "`n` = 50000000: must be in [1, 10000000]",
+        ),
+        (
+            s(&[
+                "run",
+                "monolayer",
+                "--cycles",
+                "2",
+                "--set",
+                "phases=4000000000",
+            ]),
+            "`phases` = 4000000000: must be in [1, 1000]",
+        ),
+        (
             s(&["run", "monolayer", "--set", "restitution=nan"]),
             "`restitution`",
         ),
@@ -220,6 +235,88 @@ fn bad_input_is_refused_clearly() {
     }
     // Nothing was written for the refused runs.
     assert_eq!(std::fs::read_to_string(tmp("existing.json")).unwrap(), "{}");
+}
+
+/// A damaged checkpoint is refused by `resume` in one line naming the file and the fault
+/// (before, an event naming particle 7000000 of 130 panicked, and a NaN position ran until the
+/// escape check stopped it).
+#[test]
+fn damaged_checkpoints_are_refused_in_one_line() {
+    let good = tmp("damage-good.toml");
+    let out = bin()
+        .args([
+            "run",
+            "monolayer",
+            "--cycles",
+            "2",
+            "--quiet",
+            "--no-record",
+            "--force",
+        ])
+        .args(["--checkpoint-every", "1", "--checkpoint"])
+        .arg(&good)
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let text = std::fs::read_to_string(&good).unwrap();
+    // The first line after `after` that starts with `prefix`, replaced by `line`.
+    let edit = |after: &str, prefix: &str, line: &str| -> String {
+        let from = text.find(after).expect("the section") + after.len();
+        let at = from
+            + text[from..]
+                .find(&format!("\n{prefix}"))
+                .expect("the field")
+            + 1;
+        let end = at + text[at..].find('\n').unwrap();
+        format!("{}{line}{}", &text[..at], &text[end..])
+    };
+    let cases = [
+        (
+            "event",
+            edit("[[engine.events]]", "i = ", "i = 7000000"),
+            "names particle 7000000; there are 130",
+        ),
+        (
+            "nan",
+            edit("[[engine.state.particles]]", "r = ", "r = [nan, 0.5, 0.5]"),
+            "particle 0 has a non-finite position",
+        ),
+        (
+            "partner",
+            edit("Pair", "j = ", "j = 4000"),
+            "names partner 4000",
+        ),
+    ];
+    for (name, damaged, needle) in cases {
+        let path = tmp(&format!("damage-{name}.toml"));
+        std::fs::write(&path, damaged).unwrap();
+        let out = bin()
+            .args(["resume", "--quiet", "--no-record"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{name} panicked: {stderr}");
+        assert!(
+            stderr.contains(needle),
+            "{name}: `{stderr}` does not say `{needle}`"
+        );
+        assert!(
+            stderr.contains(&path.display().to_string()),
+            "{name}: {stderr}"
+        );
+        let lines = stderr.lines().filter(|l| !l.trim().is_empty()).count();
+        assert_eq!(lines, 1, "{name}: {stderr}");
+        assert!(out.stdout.is_empty(), "{name}");
+    }
+    // The undamaged file resumes.
+    let out = bin()
+        .args(["resume", "--quiet", "--no-record", "--cycles", "3"])
+        .arg(&good)
+        .output()
+        .unwrap();
+    assert_ok(&out);
 }
 
 #[test]
@@ -621,13 +718,12 @@ fn bench_prints_the_speed_against_error_table() {
         let residual = r["plate_residual_d"].as_f64().unwrap();
         assert!((0.0..1e-6).contains(&residual), "plate residual {residual}");
     }
-    // The knob rows say whether they are on the speed-against-error frontier; some row always
-    // is (the fastest of the most accurate).
+    // The knob rows say whether they are on the speed-against-error frontier (which ones is
+    // the unit test of `mark_frontier`).
     let knobs: Vec<_> = rows.iter().filter(|r| r["case"] == "monolayer").collect();
     assert!(knobs.iter().all(|r| r["frontier"].is_boolean()));
     // --quick runs each knob once.
     assert!(knobs.iter().all(|r| r["rounds"] == 1));
-    assert!(knobs.iter().any(|r| r["frontier"] == true));
     // The recording row and the scaling rows carry their cost ratios; the first scaling row
     // is the reference.
     let ratio = |case: &str| {

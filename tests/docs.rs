@@ -13,7 +13,7 @@ fn readme_documents_every_key_and_summary_field() {
             k.key
         );
     }
-    let summary = include_str!("../src/run.rs");
+    let summary = include_str!("../src/run/summary.rs");
     let start = summary.find("pub struct Summary {").unwrap();
     let body = &summary[start..start + summary[start..].find("\n}").unwrap()];
     for line in body.lines().skip(1) {

@@ -1,4 +1,4 @@
-//! Every fast path of the engine against its slow, obviously correct reference (issue 6): the
+//! Every fast path of the engine against its slow, obviously correct reference: the
 //! same scene run both ways must give the same collisions, in the same order, with the same
 //! results. Where the fast path only changes when work is done (not the arithmetic), the
 //! results are required to be bitwise equal.

@@ -1,4 +1,4 @@
-//! Hard cases of event-driven granular dynamics (issue 5): a ball resting on a plate, chattering
+//! Hard cases of event-driven granular dynamics: a ball resting on a plate, chattering
 //! and lift-off, dense piles, contacts at the start, simultaneous and grazing collisions, a gap
 //! of exactly one diameter, extreme drives, a long soak with a checkpoint, the run-away guard.
 //! Each prints what it measured (run with --nocapture to see it).

@@ -251,7 +251,7 @@ fn monolayer_recording_matches_the_simulator() {
 /// Every collision row has its own nanosecond of `sim_time`, so that readers that merge rows of
 /// equal time (the Python SDK's dataframe on `sim_time`) keep them all. The monolayer's first
 /// 200 cycles (seed 1) hold two collisions 0.17 ns apart that round to the same nanosecond
-/// (issue 17); the later one is placed 1 ns later, its exact time kept in `t`.
+///; the later one is placed 1 ns later, its exact time kept in `t`.
 #[test]
 fn collision_rows_have_distinct_times() {
     let (out, summary, _, _) = record("monolayer", 200.0 / 50.0, 50.0, 0, None);
@@ -318,19 +318,33 @@ fn damaged_recordings_give_errors_or_partial_reads_not_panics() {
     ] {
         let cut = temp_path("cut.rrd");
         std::fs::write(&cut, &bytes[..keep]).unwrap();
-        match inspect(&cut) {
+        let report = match inspect(&cut) {
             Ok(r) => {
                 partial_reads += 1;
                 assert!(r.total_events <= summary.collisions);
+                Some(r)
             }
             Err(e) => {
                 let msg = e.to_string();
                 assert!(msg.contains(&cut.display().to_string()), "{msg}");
+                None
             }
-        }
-        // The CSV export either fails cleanly or writes what is there.
+        };
+        // The CSV export fails as inspect does, naming the file, or writes a header and one
+        // row per event that inspect counted.
         let csv = temp_path("cut.csv");
-        let _ = export_events_csv(&cut, &csv);
+        match (export_events_csv(&cut, &csv), &report) {
+            (Ok(rows), Some(r)) => {
+                assert_eq!(rows, r.total_events, "cut at {keep}");
+                let text = std::fs::read_to_string(&csv).unwrap();
+                assert_eq!(text.lines().count() as u64, rows + 1, "cut at {keep}");
+            }
+            (Err(e), None) => {
+                let msg = e.to_string();
+                assert!(msg.contains(&cut.display().to_string()), "{msg}");
+            }
+            (export, _) => panic!("cut at {keep}: export {export:?} but inspect {report:?}"),
+        }
         let _ = std::fs::remove_file(csv);
         let _ = std::fs::remove_file(cut);
     }
@@ -377,26 +391,41 @@ fn a_failing_output_stops_the_run() {
     assert!(err.contains("/dev/full"), "{err}");
     assert!(summary.sim_time_s < 20.0);
     assert!(started.elapsed().as_secs_f64() < 60.0);
-    assert!(recorder.finish(&summary).is_err());
+    let e = recorder.finish(&summary).unwrap_err().to_string();
+    assert!(e.contains("/dev/full"), "{e}");
 }
 
-/// A disk that fills up mid-run: the child process below runs with a file-size limit (and
-/// SIGXFSZ ignored, so writes past it fail with EFBIG like a full disk).
+/// A disk that fills up mid-run: `sidewall run` under a file-size limit (and SIGXFSZ ignored,
+/// so writes past it fail with EFBIG like a full disk) stops the run with an error naming the
+/// file, writes its summary, and leaves a recording that reads back up to where it was cut.
 #[test]
 fn a_disk_filling_up_mid_run_stops_the_run_and_keeps_the_file_readable() {
-    let exe = std::env::current_exe().unwrap();
     let out = temp_path("full.rrd");
+    let summary_path = temp_path("full.json");
     let status = std::process::Command::new("sh")
         .arg("-c")
-        .arg("trap '' XFSZ; ulimit -f 2000; exec \"$0\" --ignored --exact full_disk_child --nocapture")
-        .arg(&exe)
-        .env("SIDEWALL_FULL_DISK_OUT", &out)
+        .arg("trap '' XFSZ; ulimit -f 2000; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_sidewall"))
+        .args(["run", "monolayer", "--duration", "100", "--quiet", "--out"])
+        .arg(&out)
+        .arg("--summary")
+        .arg(&summary_path)
         .status()
         .unwrap();
-    assert!(status.success(), "child failed: {status}");
+    assert!(
+        !status.success(),
+        "a run whose recording failed must not succeed"
+    );
     // The limit is in blocks of 512 or 1024 bytes depending on the shell.
     let len = std::fs::metadata(&out).unwrap().len();
     assert!(len <= 2000 * 1024, "{len}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary_path).unwrap()).unwrap();
+    let err = summary["error"]
+        .as_str()
+        .expect("the summary names the error");
+    assert!(err.contains(&out.display().to_string()), "{err}");
+    assert!(summary["sim_time_s"].as_f64().unwrap() < 100.0, "{summary}");
     let report = inspect(&out).unwrap();
     // What reached the disk before it filled up reads back (which entities made it depends on
     // which chunk no longer fitted).
@@ -406,27 +435,49 @@ fn a_disk_filling_up_mid_run_stops_the_run_and_keeps_the_file_readable() {
     );
     assert!(report.total_events > 0, "{report:?}");
     let _ = std::fs::remove_file(out);
+    let _ = std::fs::remove_file(summary_path);
 }
 
+/// A recording another program wrote, with 2D points where sidewall has its balls and events
+/// without sidewall's columns: `inspect` reports what is there, and reading positions or
+/// events is an error naming the file and the missing column, never a panic.
 #[test]
-#[ignore]
-fn full_disk_child() {
-    let Some(out) = std::env::var_os("SIDEWALL_FULL_DISK_OUT") else {
-        return;
-    };
-    let out = PathBuf::from(out);
-    let setup = setup("monolayer");
-    let mut recorder = Recorder::start(&setup, &config(&out, 1000.0)).unwrap();
-    let summary = run(&setup, &options(100.0, 1000.0), &mut [&mut recorder]).unwrap();
-    let err = summary
-        .error
-        .clone()
-        .expect("the run stops on a write error");
-    eprintln!("run stopped at {} s: {err}", summary.sim_time_s);
-    assert!(err.contains(&out.display().to_string()), "{err}");
-    assert!(summary.sim_time_s < 100.0);
-    let e = recorder.finish(&summary).unwrap_err();
-    eprintln!("finish: {e}");
+fn foreign_recordings_are_read_safely() {
+    let path = temp_path("foreign.rrd");
+    let rec = rerun::RecordingStreamBuilder::new("not_sidewall")
+        .save(&path)
+        .unwrap();
+    for k in 0..5 {
+        rec.set_duration_secs("sim_time", 0.1 * k as f64);
+        rec.log("box/balls", &rerun::Points2D::new([(1.0, 2.0), (3.0, 4.0)]))
+            .unwrap();
+        rec.log(
+            "events/collisions",
+            &rerun::Points3D::new([(0.0, 0.0, 0.0)]).with_class_ids([0]),
+        )
+        .unwrap();
+    }
+    rec.flush_blocking().unwrap();
+    drop(rec);
+    let report = inspect(&path).unwrap();
+    assert!(
+        report.entities.iter().any(|e| e == "/box/balls"),
+        "{report:?}"
+    );
+    assert_eq!(report.total_events, 5, "{report:?}");
+    let shown = path.display().to_string();
+    let recording = Recording::open(&path).unwrap();
+    let e = recording.frame_positions(0.2).unwrap_err().to_string();
+    assert!(
+        e.contains(&shown) && e.contains("Points3D:positions"),
+        "{e}"
+    );
+    let e = recording.events().unwrap_err().to_string();
+    assert!(e.contains(&shown) && e.contains("has no column"), "{e}");
+    let csv = temp_path("foreign.csv");
+    let e = export_events_csv(&path, &csv).unwrap_err().to_string();
+    assert!(e.contains(&shown), "{e}");
+    let _ = std::fs::remove_file(path);
 }
 
 #[test]
@@ -461,147 +512,4 @@ fn blueprint_files_are_written() {
         assert!(matches!(inspect(f), Err(RecordError::Corrupt { .. })));
     }
     let _ = std::fs::remove_dir_all(dir);
-}
-
-/// This thread's time on a CPU and time waiting for one (runnable), s, from the scheduler's
-/// statistics (Linux; zeros elsewhere).
-fn thread_sched_times() -> (f64, f64) {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
-    let mut it = text
-        .split_whitespace()
-        .map(|x| x.parse::<f64>().unwrap_or(0.0) * 1e-9);
-    (it.next().unwrap_or(0.0), it.next().unwrap_or(0.0))
-}
-
-/// Recording overhead and size (issue 6: recorded wall time at most 1.25x the plain run):
-/// `cargo test --release --test record -- --ignored --nocapture overhead`. Runs the monolayer
-/// for 200 cycles plain (no frames), with frames at 1000 Hz but no observer (what stopping for
-/// frames costs the engine), and recorded; interleaved, medians of 7. For the recorded run it
-/// also splits the simulation thread's wall time into running, waiting for a CPU (taken by the
-/// recording threads or others) and blocked (back-pressure, start and finish). The machine is
-/// shared: repeat when compilers are running.
-#[test]
-#[ignore]
-fn overhead() {
-    let setup = setup("monolayer");
-    let duration = 200.0 / 50.0;
-    let rate = 1000.0;
-    let (mut plain, mut frames, mut recorded) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut running, mut waiting) = (Vec::new(), Vec::new());
-    let mut bytes = 0;
-    let mut collisions = 0;
-    for _ in 0..7 {
-        let t = Instant::now();
-        let s = run(&setup, &options(duration, 0.0), &mut []).unwrap();
-        plain.push(t.elapsed().as_secs_f64());
-        collisions = s.collisions;
-        let t = Instant::now();
-        run(&setup, &options(duration, rate), &mut []).unwrap();
-        frames.push(t.elapsed().as_secs_f64());
-        let out = temp_path("overhead.rrd");
-        let (run0, wait0) = thread_sched_times();
-        let t = Instant::now();
-        let mut recorder = Recorder::start(&setup, &config(&out, rate)).unwrap();
-        let s = run(&setup, &options(duration, rate), &mut [&mut recorder]).unwrap();
-        let stats = recorder.finish(&s).unwrap();
-        recorded.push(t.elapsed().as_secs_f64());
-        let (run1, wait1) = thread_sched_times();
-        running.push(run1 - run0);
-        waiting.push(wait1 - wait0);
-        bytes = stats.bytes;
-        let _ = std::fs::remove_file(out);
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let (plain, frames, recorded) = (
-        median(&mut plain),
-        median(&mut frames),
-        median(&mut recorded),
-    );
-    let (running, waiting) = (median(&mut running), median(&mut waiting));
-    println!(
-        "monolayer 200 cycles ({collisions} collisions, {} frames), medians: {plain:.3} s plain, \
-         {frames:.3} s with frame stops ({:.2}x), {recorded:.3} s recorded, overhead ratio \
-         {:.2}; simulation thread while recording: {running:.3} s running, {waiting:.3} s \
-         waiting for a CPU, {:.3} s blocked; {bytes} bytes = {:.2} MB per simulated second, \
-         {:.1} bytes per collision",
-        (duration * rate) as u64 + 1,
-        frames / plain,
-        recorded / plain,
-        (recorded - running - waiting).max(0.0),
-        bytes as f64 / duration / 1e6,
-        bytes as f64 / collisions as f64
-    );
-}
-
-/// Writes `single.rrd` (50 cycles) and `monolayer.rrd` (100 cycles) into `$SIDEWALL_SAMPLE_DIR`
-/// (default: the temp dir) for a look in the viewer: `cargo test --release --test record --
-/// --ignored --nocapture sample_recordings`.
-#[test]
-#[ignore]
-fn sample_recordings() {
-    let dir = std::env::var_os("SIDEWALL_SAMPLE_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(std::env::temp_dir);
-    for (scene, duration) in [("single", 1.0), ("monolayer", 2.0), ("plate", 0.5)] {
-        let setup = setup(scene);
-        let out = dir.join(format!("{scene}.rrd"));
-        let mut recorder = Recorder::start(&setup, &config(&out, 1000.0)).unwrap();
-        let summary = run(&setup, &options(duration, 1000.0), &mut [&mut recorder]).unwrap();
-        let stats = recorder.finish(&summary).unwrap();
-        println!("wrote {} ({stats:?})", out.display());
-    }
-}
-
-/// What each entity of a recording costs (rows, bytes before compression):
-/// `SIDEWALL_RRD=file.rrd cargo test --release --test record -- --ignored --nocapture
-/// entity_sizes`.
-#[test]
-#[ignore]
-fn entity_sizes() {
-    let Some(path) = std::env::var_os("SIDEWALL_RRD") else {
-        return;
-    };
-    let rec = Recording::open(std::path::Path::new(&path)).unwrap();
-    let mut total = 0;
-    for (entity, rows, bytes) in rec.entity_sizes() {
-        total += bytes;
-        println!(
-            "{entity:28} {rows:>9} rows {bytes:>11} bytes {:>8.1} B/row",
-            bytes as f64 / rows.max(1) as f64
-        );
-    }
-    println!("total {total} bytes");
-}
-
-/// Where a recorded run's wall time goes: start, run, finish (draining what the logger has not
-/// written yet, the footer): `cargo test --release --test record -- --ignored --nocapture
-/// phases`.
-#[test]
-#[ignore]
-fn phases() {
-    let setup = setup("monolayer");
-    for cycles in [200.0, 500.0] {
-        let out = temp_path("phases.rrd");
-        let t = Instant::now();
-        let mut recorder = Recorder::start(&setup, &config(&out, 1000.0)).unwrap();
-        let started = t.elapsed().as_secs_f64();
-        let s = run(
-            &setup,
-            &options(cycles / 50.0, 1000.0),
-            &mut [&mut recorder],
-        )
-        .unwrap();
-        let ran = t.elapsed().as_secs_f64();
-        recorder.finish(&s).unwrap();
-        let done = t.elapsed().as_secs_f64();
-        println!(
-            "{cycles} cycles: start {started:.3} s, run {:.3} s, finish {:.3} s",
-            ran - started,
-            done - ran
-        );
-        let _ = std::fs::remove_file(out);
-    }
 }

@@ -8,6 +8,17 @@ use std::sync::Arc;
 use sidewall::reproduce::{self, ReproduceOptions, GAUSSIAN_P0_SIGMA};
 use sidewall::sweep::{self, ExecOptions, Shard, SweepSpec, Vary};
 
+/// `r` failed with an error that says `needle`: the refusal is the one meant, not another.
+fn refused<T: std::fmt::Debug, E: std::fmt::Display>(r: Result<T, E>, needle: &str) {
+    match r {
+        Ok(v) => panic!("accepted ({v:?}); expected an error saying `{needle}`"),
+        Err(e) => {
+            let e = e.to_string();
+            assert!(e.contains(needle), "`{e}` does not say `{needle}`");
+        }
+    }
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("sidewall-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -85,9 +96,12 @@ fn sharded_and_merged_sweep_equals_the_unsharded_one_exactly() {
     let twice = tmp("twice");
     sweep::prepare_dir(&twice, false).unwrap();
     let twice_dirs = [shard_dirs[0].clone(), shard_dirs[0].clone()];
-    assert!(sweep::merge_dirs(&twice_dirs, &twice).is_err());
+    refused(sweep::merge_dirs(&twice_dirs, &twice), "is in both");
     // An existing sweep directory is not overwritten without force.
-    assert!(sweep::prepare_dir(&whole_dir, false).is_err());
+    refused(
+        sweep::prepare_dir(&whole_dir, false),
+        "already holds a sweep",
+    );
     assert!(sweep::prepare_dir(&whole_dir, true).is_ok());
     for d in [whole_dir, merged_dir, half_dir, twice]
         .into_iter()
@@ -123,32 +137,41 @@ fn map_sweep_runs_the_map_model() {
 
 #[test]
 fn bad_sweeps_are_refused_before_running() {
-    assert!(Shard::parse("2/2").is_err());
-    assert!(Shard::parse("0/0").is_err());
-    assert!(Shard::parse("x").is_err());
+    refused(Shard::parse("2/2"), "--shard `2/2`: expected I/N");
+    refused(Shard::parse("0/0"), "--shard `0/0`: expected I/N");
+    refused(Shard::parse("x"), "--shard `x`: expected I/N");
     assert_eq!(Shard::parse("1/3").unwrap(), Shard { index: 1, count: 3 });
-    assert!(Vary::parse("mu_wall").is_err());
-    assert!(Vary::parse("mu_wall=").is_err());
-    assert!(Vary::parse("mu_wall=0,,1").is_err());
-    assert!(sweep::parse_seeds("1,x").is_err());
+    refused(
+        Vary::parse("mu_wall"),
+        "--vary `mu_wall`: expected KEY=V1,V2",
+    );
+    refused(
+        Vary::parse("mu_wall="),
+        "--vary `mu_wall=`: expected KEY=V1,V2",
+    );
+    refused(
+        Vary::parse("mu_wall=0,,1"),
+        "--vary `mu_wall=0,,1`: expected KEY=V1,V2",
+    );
+    refused(
+        sweep::parse_seeds("1,x"),
+        "`x` is not a non-negative integer",
+    );
     let mut s = tiny_spec();
     s.vary.push(Vary::parse("seed=1,2").unwrap());
-    assert!(sweep::plan(&s).is_err());
+    refused(sweep::plan(&s), "use --seeds to vary the seed");
     let mut s = tiny_spec();
     s.seeds = vec![1, 1];
-    assert!(sweep::plan(&s).is_err());
+    refused(sweep::plan(&s), "seed 1 is given twice");
     let mut s = tiny_spec();
     s.vary.push(Vary::parse("no_such_key=1").unwrap());
-    assert!(sweep::plan(&s).is_err());
+    refused(sweep::plan(&s), "unknown key `no_such_key`");
     let mut s = tiny_spec();
     s.cycles = Some(5);
-    assert!(
-        sweep::plan(&s).is_err(),
-        "no measured cycles after the warm-up"
-    );
+    refused(sweep::plan(&s), "nothing would be measured");
     let mut s = SweepSpec::new("map");
     s.cycles = Some(10);
-    assert!(sweep::plan(&s).is_err());
+    refused(sweep::plan(&s), "the map scene's length is `iterations`");
     let s = tiny_spec();
     assert_eq!(sweep::plan(&s).unwrap().len(), 4);
 }
@@ -354,5 +377,5 @@ fn variants_cross_the_varied_keys() {
         name: "x".into(),
         set: vec![("mu_wall".into(), toml::Value::Float(0.1))],
     }];
-    assert!(sweep::plan(&clash).is_err());
+    refused(sweep::plan(&clash), "also set by variant `x`");
 }

@@ -298,6 +298,17 @@ shown_as_display!(u32, u64, usize, i64, &str, String);
 /// that the cell arithmetic of the pair search cannot overflow.
 pub const BOX_MAX: f64 = 1e6;
 
+/// The most spheres a run may have: 10^7. The engine keeps about 400 bytes a sphere (its state,
+/// caches, grid lists and queued event), 4 GB at the bound, and a checkpoint is text of about
+/// 800 bytes a sphere; beyond it a typing slip would exhaust the memory before any check.
+pub const MAX_PARTICLES: usize = 10_000_000;
+
+/// The most sampling phases per cycle: 1000, a sample every 0.36 degrees of the drive. Every
+/// measurement block keeps one accumulator per phase and every cycle visits each phase, so a
+/// larger count costs memory and time with nothing to resolve (frames come at most every
+/// `frame_interval`).
+pub const MAX_PHASES: u32 = 1000;
+
 impl Params {
     /// Defaults shared by the scenes: the paper's monolayer (van Zon et al. 2004).
     pub fn paper() -> Params {

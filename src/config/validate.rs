@@ -1,7 +1,7 @@
 //! Checks of a resolved configuration that every scene shares; scene-specific checks live with
 //! the scenes. Each refusal names the key, the value and the allowed range.
 
-use super::{out_of_range, ConfigError, Params, BOX_MAX};
+use super::{out_of_range, ConfigError, Params, BOX_MAX, MAX_PARTICLES, MAX_PHASES};
 
 /// The widest size distribution, diameters in d [1 - p, 1 + p]: the starting lattices of the
 /// scenes are spaced for spheres up to 1 + p diameters.
@@ -38,8 +38,15 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
             Err(out_of_range(key, v, "in [-1, 1]"))
         }
     };
-    if p.n == 0 {
-        return Err(out_of_range("n", p.n, "at least 1"));
+    if p.n == 0 || p.n > MAX_PARTICLES {
+        return Err(out_of_range(
+            "n",
+            p.n,
+            &format!(
+                "in [1, {MAX_PARTICLES}] (about 400 bytes of engine state a sphere; see \
+                 config::MAX_PARTICLES)"
+            ),
+        ));
     }
     finite_pos("diameter", p.diameter)?;
     finite_pos("density", p.density)?;
@@ -173,8 +180,15 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
             &format!("finite and below band_hi = {}", p.band_hi),
         ));
     }
-    if p.phases == 0 {
-        return Err(out_of_range("phases", p.phases, "at least 1"));
+    if p.phases == 0 || p.phases > MAX_PHASES {
+        return Err(out_of_range(
+            "phases",
+            p.phases,
+            &format!(
+                "in [1, {MAX_PHASES}] (a sample every 0.36 degrees of the cycle at most; every \
+                 measurement block keeps an accumulator per phase)"
+            ),
+        ));
     }
     if !(p.frame_interval.is_finite() && p.frame_interval > 0.0) {
         return Err(out_of_range(

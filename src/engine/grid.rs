@@ -208,6 +208,57 @@ impl Grid {
         self.prev = prev;
     }
 
+    /// Whether the lists hold every particle exactly once, in the cell `cells[i]` records for
+    /// it, with `prev` the inverse of `next`: the invariant the engine keeps, checked on a
+    /// loaded checkpoint. The walk is bounded, so a damaged file with a cycle ends it.
+    pub fn check_lists(&self, cells: &[[i32; 3]]) -> Result<(), String> {
+        let n = self.next.len();
+        if cells.len() != n {
+            return Err(format!(
+                "the grid has lists for {n} particles, not {}",
+                cells.len()
+            ));
+        }
+        if let Some(i) = cells.iter().position(|&c| !self.contains(c)) {
+            return Err(format!(
+                "particle {i} is in cell {:?}, outside the grid",
+                cells[i]
+            ));
+        }
+        let mut seen = vec![false; n];
+        for z in 0..self.n[2] {
+            for y in 0..self.n[1] {
+                for x in 0..self.n[0] {
+                    let c = [x as i32, y as i32, z as i32];
+                    let mut before = NONE;
+                    let mut j = self.head[self.flat(c)];
+                    while j != NONE {
+                        let ju = j as usize;
+                        if seen[ju] {
+                            return Err(format!("particle {j} is listed twice"));
+                        }
+                        seen[ju] = true;
+                        if cells[ju] != c {
+                            return Err(format!(
+                                "particle {j} is listed in cell {c:?} but records cell {:?}",
+                                cells[ju]
+                            ));
+                        }
+                        if self.prev[ju] != before {
+                            return Err(format!("the cell list of particle {j} is broken"));
+                        }
+                        before = j;
+                        j = self.next[ju];
+                    }
+                }
+            }
+        }
+        match seen.iter().position(|&s| !s) {
+            Some(i) => Err(format!("particle {i} is in no cell's list")),
+            None => Ok(()),
+        }
+    }
+
     /// Particles the grid has lists for.
     pub fn particles(&self) -> usize {
         self.next.len()

@@ -24,6 +24,7 @@ mod memory;
 mod order;
 pub mod particle;
 pub mod queue;
+mod saved;
 pub mod sink;
 pub mod world;
 
@@ -31,15 +32,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use glam::DVec3;
-use serde::{Deserialize, Serialize};
 
 use crate::physics::collision::{self, Sphere};
 use crate::predict::plate::Oscillator;
 use grid::Grid;
 pub use ledger::{Ledger, Stats};
 pub use particle::ParticleState;
-use particle::{Cold, Hot, Particle};
+use particle::{Cold, Hot};
 use queue::{EventKind, EventQueue};
+pub use saved::EngineState;
 pub use sink::{CollisionRecord, SimTime, Sink};
 pub use world::{CollisionKind, Container, Drive, ParticleOrder, QueueKind, WallId, Walls, World};
 
@@ -72,11 +73,33 @@ pub enum SimError {
     /// events, consistent, at `time`.
     #[error("stopped at t = {time:.6} (reduced)")]
     Stopped { time: f64 },
+    /// A checkpoint's state that the engine cannot continue (damaged, edited, or of another
+    /// scene), and what is wrong with it.
+    #[error("the checkpoint's state cannot be continued: {0}")]
+    Checkpoint(String),
 }
 
 /// "Long ago": the last-collision time of a ball that has not collided (finite, so that
 /// checkpoints in JSON keep it; `t - NEVER` exceeds any TC window).
 const NEVER: f64 = -1e300;
+/// The empty cell grid of `n` particles in `world`, or `None` where the world has no pair
+/// collisions or a single ball.
+fn cell_grid(world: &World, n: usize) -> Option<Grid> {
+    if !(world.pairs && n > 1) {
+        return None;
+    }
+    let c = world.container;
+    let (z_lo, z_hi) = c.z_range();
+    let lo = DVec3::new(0.0, 0.0, z_lo);
+    let hi = DVec3::new(c.width, c.gap, z_hi);
+    Some(Grid::new(
+        lo,
+        hi,
+        world.cell_factor * 2.0 * world.max_radius,
+        n,
+    ))
+}
+
 /// Events between run-away checks (at least; see [`check_every`]).
 const CHECK_EVERY: u64 = 1 << 14;
 /// A ball more than this above the plate's highest reach gets a band-entry bound instead of an
@@ -102,32 +125,6 @@ struct Evolving {
     /// The particle in each slot (slot -> the index the world knows it by); particles are
     /// stored in space-filling-curve order of their cells (docs/physics.md §4.10).
     ids: Vec<u32>,
-}
-
-/// [`Evolving`] as checkpoints store it, one record per particle.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct SavedState {
-    particles: Vec<Particle>,
-    grid: Option<Grid>,
-    now: f64,
-    cycle: u64,
-    stats: Stats,
-    ledger: Ledger,
-    processed: u64,
-    check_at: u64,
-    check_time: SimTime,
-    /// Slot -> index, as `Evolving::ids`. Absent in checkpoints written before: the identity.
-    #[serde(default)]
-    ids: Vec<u32>,
-}
-
-/// Everything that evolves in a simulation, for checkpoints: the state and the queued events.
-/// Restoring it into a simulation of the same world continues bitwise identically.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EngineState {
-    state: SavedState,
-    events: Vec<queue::Event>,
-    seq: u64,
 }
 
 /// Events between run-away checks for `n` particles: a check visits every particle, so at
@@ -193,7 +190,6 @@ impl Simulation {
                 world.max_radius
             )));
         }
-        let c = world.container;
         let osc = oscillator(&world);
         let mut hot = memory::with_capacity(initial.len());
         let mut cold = memory::with_capacity(initial.len());
@@ -202,19 +198,7 @@ impl Simulation {
             hot.push(h);
             cold.push(c);
         }
-        let grid = if world.pairs && initial.len() > 1 {
-            let (z_lo, z_hi) = c.z_range();
-            let lo = DVec3::new(0.0, 0.0, z_lo);
-            let hi = DVec3::new(c.width, c.gap, z_hi);
-            Some(Grid::new(
-                lo,
-                hi,
-                world.cell_factor * 2.0 * world.max_radius,
-                initial.len(),
-            ))
-        } else {
-            None
-        };
+        let grid = cell_grid(&world, initial.len());
         let queue = EventQueue::new(initial.len(), world.event_queue.calendar(initial.len()));
         let identity: Vec<u32> = (0..initial.len() as u32).collect();
         let mut sim = Simulation {
@@ -259,83 +243,6 @@ impl Simulation {
             sim.predict(i);
         }
         Ok(sim)
-    }
-
-    /// The evolving state, for a checkpoint.
-    pub fn save_state(&self) -> EngineState {
-        let s = &self.s;
-        EngineState {
-            state: SavedState {
-                particles: s
-                    .hot
-                    .iter()
-                    .zip(&s.cold)
-                    .map(|(h, c)| Particle::join(h, c))
-                    .collect(),
-                grid: s.grid.clone(),
-                now: s.now,
-                cycle: s.cycle,
-                stats: s.stats.clone(),
-                ledger: s.ledger.clone(),
-                processed: s.processed,
-                check_at: s.check_at,
-                check_time: s.check_time,
-                ids: s.ids.clone(),
-            },
-            events: self.queue.events(),
-            seq: self.queue.seq(),
-        }
-    }
-
-    /// A simulation of `world` continuing from a saved state.
-    pub fn restore(world: World, saved: EngineState) -> Result<Simulation, SimError> {
-        let osc = oscillator(&world);
-        let n = saved.state.particles.len();
-        let grid_fits = saved.state.grid.as_ref().is_none_or(|g| g.particles() == n);
-        if n == 0 || saved.state.grid.is_some() != (world.pairs && n > 1) || !grid_fits {
-            return Err(SimError::InitialState(
-                "the checkpoint does not match the scene".into(),
-            ));
-        }
-        let saved_state = saved.state;
-        let mut hot = memory::with_capacity(n);
-        let mut cold = memory::with_capacity(n);
-        for p in &saved_state.particles {
-            let (h, c) = p.split();
-            hot.push(h);
-            cold.push(c);
-        }
-        let ids = if saved_state.ids.is_empty() {
-            (0..n as u32).collect()
-        } else {
-            saved_state.ids
-        };
-        let slots = order::inverse(&ids).ok_or_else(|| {
-            SimError::InitialState("the checkpoint's particle order is not a permutation".into())
-        })?;
-        let s = Evolving {
-            hot,
-            cold,
-            grid: saved_state.grid,
-            now: saved_state.now,
-            cycle: saved_state.cycle,
-            stats: saved_state.stats,
-            ledger: saved_state.ledger,
-            processed: saved_state.processed,
-            check_at: saved_state.check_at,
-            check_time: saved_state.check_time,
-            ids,
-        };
-        let queue =
-            EventQueue::from_parts(n, world.event_queue.calendar(n), saved.events, saved.seq);
-        Ok(Simulation {
-            world,
-            osc,
-            queue,
-            s,
-            slots,
-            stop: None,
-        })
     }
 
     fn validate_initial(&self) -> Result<(), SimError> {

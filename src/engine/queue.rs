@@ -4,7 +4,7 @@
 //! order, so a run is deterministic (docs/physics.md §4.4, the role of Bizon's and DynamO's
 //! per-particle event lists with a tournament tree).
 //!
-//! A tournament tree was measured against this heap (issue 6): its fixed path up to the root
+//! A tournament tree was measured against this heap: its fixed path up to the root
 //! was 18 % slower at N = 130 and 60 % slower at N = 10^4 in the `queue` criterion bench.
 //!
 //! The pop order is a function of the (time, sequence) keys alone, which are unique, so a queue

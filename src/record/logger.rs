@@ -136,7 +136,7 @@ fn open_stream(
 /// How much lower than the simulation the recording threads run (Linux nice levels). The
 /// recording needs less than one core but runs on three threads (the logger, Rerun's batcher and
 /// its forwarding thread, which also encodes and writes the file); at the simulation's priority
-/// they took turns on its core and it waited for a CPU for about a third of its run (issue 6).
+/// they took turns on its core and it waited for a CPU for about a third of its run.
 /// At a lower priority the scheduler keeps them on the other core, and they still get all of it
 /// when nothing else runs.
 const RECORDING_NICE: i32 = 10;

@@ -97,12 +97,46 @@ fn column<'a, T: 'static>(
     let list = chunk
         .components()
         .get_array(ComponentIdentifier::from(name))
-        .ok_or_else(|| content(path, format!("events chunk without column `{name}`")))?;
+        .ok_or_else(|| {
+            let entity = chunk.entity_path();
+            content(
+                path,
+                format!("{entity} has no column `{name}`: not a sidewall recording?"),
+            )
+        })?;
     let values = list
         .values()
         .as_any()
         .downcast_ref::<T>()
         .ok_or_else(|| content(path, format!("column `{name}` has an unexpected type")))?;
+    Ok((list, values))
+}
+
+/// The `Points3D:positions` column of a chunk: its rows and their f32 values, three a point. A
+/// recording another program wrote may hold 2D points or other types there: an error then,
+/// never an index past the values.
+fn positions<'a>(
+    path: &str,
+    chunk: &'a rerun::log::Chunk,
+) -> Result<(&'a ListArray, &'a Float32Array), RecordError> {
+    let (list, points) = column::<FixedSizeListArray>(path, chunk, "Points3D:positions")?;
+    if points.value_length() != 3 {
+        return Err(content(
+            path,
+            format!(
+                "positions have {} components, not 3: not a sidewall recording?",
+                points.value_length()
+            ),
+        ));
+    }
+    let values = points
+        .values()
+        .as_any()
+        .downcast_ref::<Float32Array>()
+        .ok_or_else(|| content(path, "positions are not f32"))?;
+    if values.len() < 3 * points.len() {
+        return Err(content(path, "a positions column shorter than its points"));
+    }
     Ok((list, values))
 }
 
@@ -233,12 +267,7 @@ impl Recording {
         let entity = EntityPath::from(paths::EVENTS);
         let mut rows = Vec::new();
         for chunk in self.chunks_of(&entity) {
-            let (pl, pos) = column::<FixedSizeListArray>(p, chunk, "Points3D:positions")?;
-            let pos = pos
-                .values()
-                .as_any()
-                .downcast_ref::<Float32Array>()
-                .ok_or_else(|| content(p, "positions are not f32"))?;
+            let (pl, pos) = positions(p, chunk)?;
             let (cl, cls) = column::<UInt16Array>(p, chunk, "Points3D:class_ids")?;
             let (tl, t) = column::<Float64Array>(p, chunk, EV_T)?;
             let (il, i) = column::<UInt32Array>(p, chunk, EV_I)?;
@@ -335,12 +364,7 @@ impl Recording {
             let Some(times) = chunk.timelines().get(&timeline) else {
                 continue;
             };
-            let (list, pos) = column::<FixedSizeListArray>(p, chunk, "Points3D:positions")?;
-            let pos = pos
-                .values()
-                .as_any()
-                .downcast_ref::<Float32Array>()
-                .ok_or_else(|| content(p, "positions are not f32"))?;
+            let (list, pos) = positions(p, chunk)?;
             for (r, &ns) in times.times_raw().iter().enumerate() {
                 let t = ns as f64 * 1e-9;
                 if best

@@ -4,7 +4,7 @@
 //! Rerun's `FileSink` always compresses (LZ4) and adds a writer thread of its own. On this
 //! project's 2-core target the simulation has one core and everything the recording does shares
 //! the other, and LZ4 over frames of f32 positions (which hardly compress) was the largest single
-//! cost there (issue 6). So compression is a choice ([`super::RecordConfig::compress`], off by
+//! cost there. So compression is a choice ([`super::RecordConfig::compress`], off by
 //! default: about 25 % larger files), and there is no extra thread. Back-pressure is kept: `send`
 //! returns once the message is written.
 //!
