@@ -326,7 +326,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     summary = json.loads(args.summary.read_text())
-    params = summary["parameters"]
+    params = summary.get("parameters") or {}
     failures: list[str] = []
 
     _, api = rrd_reader_class()
@@ -358,6 +358,15 @@ def main(argv=None) -> int:
     if not measurement:
         print(f"\nno band measurement in the summary (scene {summary.get('scene', '?')}): "
               "band part skipped")
+    elif not params:
+        print("\nthe summary has no `parameters`: band part skipped")
+    elif "samples" not in measurement or "sigma_x_si" not in measurement:
+        # A run too short for its warm-up, or one whose measurement failed: the summary says
+        # why in `unavailable`; the counts above are still checked.
+        why = measurement.get("unavailable", "the summary's measurement has no samples")
+        print(f"\nband measurement unavailable: {why} (the run has "
+              f"{summary.get('cycles', '?')} cycles, warmup_cycles = "
+              f"{params.get('warmup_cycles', '?')}): band part skipped")
     else:
         observations = None
         if measurement.get("phases"):

@@ -48,6 +48,9 @@ pub struct BenchRow {
     /// Runs the row is the median of (the knob and scaling rows take turns over rounds; the
     /// row shows the run with the median rate).
     pub rounds: usize,
+    /// At-scale rows: the process's peak resident memory during the row (its peak is reset
+    /// before the row starts; Linux), MB.
+    pub peak_rss_mb: Option<f64>,
 }
 
 impl BenchRow {
@@ -107,11 +110,11 @@ fn md_row(
     let measure = measure.then(|| MeasureOptions::for_run(&setup, total_cycles, 20));
     let plan = RunPlan {
         measure,
-        // One observation per cycle for the stopwatch.
-        frame_rate: if warmup_s > 0.0 {
-            setup.params.frequency
-        } else {
-            0.0
+        // One observation per cycle for the stopwatch (undriven: one at the warm-up's end).
+        frame_rate: match (warmup_s > 0.0, setup.params.frequency > 0.0) {
+            (false, _) => 0.0,
+            (true, true) => setup.params.frequency,
+            (true, false) => 1.0 / warmup_s,
         },
         ..RunPlan::new(setup, RunLength::Seconds(duration_s))
     };
@@ -154,6 +157,7 @@ fn md_row(
         sigma_x_rel_err_per_min: sx,
         alpha_local_err_per_min: al,
         rounds: 1,
+        peak_rss_mb: None,
     })
 }
 
@@ -257,6 +261,7 @@ fn recording_row(duration_s: f64, pairs: usize) -> Result<BenchRow, BenchError> 
         sigma_x_rel_err_per_min: None,
         alpha_local_err_per_min: None,
         rounds: pairs,
+        peak_rss_mb: None,
     })
 }
 
@@ -430,10 +435,101 @@ pub fn bench(
             sigma_x_rel_err_per_min: m.sigma_x_err.map(|e| e / m.sigma_x * per_min),
             alpha_local_err_per_min: m.alpha_local_err.map(|e| e * per_min),
             rounds: 1,
+            peak_rss_mb: None,
         },
         &mut rows,
     );
+    rows.extend(bench_at_scale(quick, &mut progress)?);
     Ok(rows)
+}
+
+/// The dense 3D rows: the 1998 layer (panel h, the same depth, boxes scaled with N) at
+/// N = 2000, 15 000 and 60 000 from a fresh start, timed after 2 cycles over the next 2, and
+/// the cooling box at packing 0.45, e = 0.7 at N = 8000, 60 000 and 10^6, timed after 5 ms over
+/// the next 15 ms; each with its cost per collision against the smallest N of its kind and its
+/// peak memory. One run each (they take minutes). `quick`: the smallest of each, shorter.
+pub fn bench_at_scale(
+    quick: bool,
+    progress: &mut impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>, BenchError> {
+    let layer: &[usize] = if quick {
+        &[2000]
+    } else {
+        &[2000, 15_000, 60_000]
+    };
+    let cooling: &[usize] = if quick {
+        &[8000]
+    } else {
+        &[8000, 60_000, 1_000_000]
+    };
+    let (warm_cycles, cycles) = if quick { (1.0, 1.0) } else { (2.0, 2.0) };
+    let (warm_s, cool_s) = if quick {
+        (0.002, 0.004)
+    } else {
+        (0.005, 0.015)
+    };
+    let mut rows = Vec::new();
+    let mut family = |rows: &mut Vec<BenchRow>, runs: Vec<BenchRow>| {
+        let base = runs[0].collisions_per_s;
+        for mut r in runs {
+            r.cost_ratio = Some(base / r.collisions_per_s);
+            progress(&r);
+            rows.push(r);
+        }
+    };
+    let mut runs = Vec::new();
+    for &n in layer {
+        // The panel's depth, 6 spheres per d^2 in a 100 d square at N = 60 000.
+        let width = 100.0 * (n as f64 / 60_000.0).sqrt();
+        let sets = vec![
+            "case=\"h\"".to_string(),
+            format!("n={n}"),
+            format!("box_width={width}"),
+        ];
+        let f = setup_with("layer", &sets)?.params.frequency;
+        let row = with_peak_rss(|| {
+            md_row(
+                &format!("layer h N={n}"),
+                "layer",
+                &sets,
+                (warm_cycles + cycles) / f,
+                warm_cycles / f,
+                false,
+            )
+        })?;
+        runs.push(row);
+    }
+    family(&mut rows, runs);
+    let mut runs = Vec::new();
+    for &n in cooling {
+        let sets = vec![
+            format!("n={n}"),
+            "packing_fraction=0.45".to_string(),
+            "restitution=0.7".to_string(),
+        ];
+        let name = format!("cooling 0.45 N={n}");
+        let row =
+            with_peak_rss(|| md_row(&name, "cooling", &sets, warm_s + cool_s, warm_s, false))?;
+        runs.push(row);
+    }
+    family(&mut rows, runs);
+    Ok(rows)
+}
+
+/// `f`'s row with the peak resident memory it reached: the process's peak is reset first
+/// (`/proc/self/clear_refs`), then read (`VmHWM`). Linux only; elsewhere no figure.
+fn with_peak_rss(f: impl FnOnce() -> Result<BenchRow, BenchError>) -> Result<BenchRow, BenchError> {
+    let reset = std::fs::write("/proc/self/clear_refs", "5").is_ok();
+    let mut row = f()?;
+    row.peak_rss_mb = reset
+        .then(|| std::fs::read_to_string("/proc/self/status").ok())
+        .flatten()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+            let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+            Some(kb / 1024.0)
+        });
+    Ok(row)
 }
 
 /// The table as Markdown.
@@ -441,11 +537,11 @@ pub fn to_markdown(rows: &[BenchRow]) -> String {
     let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.2e}"));
     let num = |v: f64, text: String| if v.is_finite() { text } else { "-".into() };
     let mut out = String::from(
-        "| case | settings | collisions | wall s | collisions/s | cost ratio | sim s / wall s | ledger error | min gap (d) | plate residual (d) | frontier | sigma_x rel. err. / min | alpha_local err. / min |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | settings | collisions | wall s | collisions/s | cost ratio | sim s / wall s | ledger error | min gap (d) | plate residual (d) | frontier | sigma_x rel. err. / min | alpha_local err. / min | peak RSS (MB) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out.push_str(&format!(
-            "| {} | {} | {} | {:.2} | {:.3e} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {:.2} | {:.3e} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.case,
             if r.settings.is_empty() {
                 "paper"
@@ -466,7 +562,8 @@ pub fn to_markdown(rows: &[BenchRow]) -> String {
                 None => "-",
             },
             f(r.sigma_x_rel_err_per_min),
-            f(r.alpha_local_err_per_min)
+            f(r.alpha_local_err_per_min),
+            r.peak_rss_mb.map_or("-".into(), |m| format!("{m:.0}")),
         ));
     }
     out
@@ -492,6 +589,7 @@ mod tests {
             sigma_x_rel_err_per_min: None,
             alpha_local_err_per_min: None,
             rounds: 1,
+            peak_rss_mb: None,
         }
     }
 

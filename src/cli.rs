@@ -513,6 +513,10 @@ pub struct BenchArgs {
     /// Short runs (a smoke test; the numbers are noisier).
     #[arg(long)]
     pub quick: bool,
+    /// Only the dense 3D rows: the 1998 layer at N = 2000 / 15 000 / 60 000 and the cooling
+    /// box at packing 0.45 at N = 8000 / 60 000 / 10^6 (several minutes; about 0.4 GB at 10^6).
+    #[arg(long)]
+    pub scale: bool,
 }
 
 #[derive(Debug, Args, Clone)]

@@ -108,7 +108,12 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
             }
         }
         Command::Bench(args) => {
-            let rows = sidewall::bench::bench(args.quick, |r| eprintln!("{}", r.progress_line()))?;
+            let mut progress = |r: &sidewall::bench::BenchRow| eprintln!("{}", r.progress_line());
+            let rows = if args.scale {
+                sidewall::bench::bench_at_scale(args.quick, &mut progress)?
+            } else {
+                sidewall::bench::bench(args.quick, progress)?
+            };
             print_out(&if args.json {
                 serde_json::to_string_pretty(&rows)? + "\n"
             } else {

@@ -15,7 +15,7 @@ impl Simulation {
     /// is deferred.
     pub(super) fn refresh_own(&mut self, i: usize) {
         let (own, bound) = self.wall_contacts(i, self.world.plate_prefilter);
-        let c = &mut self.s.cold[i];
+        let c = &mut self.evolving.cold[i];
         c.own = own;
         c.plate_bound = bound;
     }
@@ -23,7 +23,7 @@ impl Simulation {
     /// Search a deferred plate contact of particle `i` now.
     pub(super) fn resolve_plate(&mut self, i: usize) {
         let (own, _) = self.wall_contacts(i, false);
-        let c = &mut self.s.cold[i];
+        let c = &mut self.evolving.cold[i];
         c.own = own;
         c.plate_bound = None;
     }
@@ -37,8 +37,8 @@ impl Simulation {
         i: usize,
         defer: bool,
     ) -> (Option<(f64, WallId, bool)>, Option<f64>) {
-        let p = self.s.hot[i];
-        let touching = self.s.cold[i].touching;
+        let p = self.evolving.hot[i];
+        let touching = self.evolving.cold[i].touching;
         let c = self.world.container;
         let g = self.world.gravity;
         let rad = f64::from(p.radius);
@@ -122,9 +122,11 @@ impl Simulation {
 
     /// Recompute the cached next cell crossing of particle `i`, from its state now.
     pub(super) fn refresh_cross(&mut self, i: usize) {
-        let Some(grid) = &self.s.grid else { return };
-        let (r, v) = self.flight(&self.s.hot[i], self.s.now);
-        let cell = self.s.cold[i].cell;
+        let Some(grid) = &self.evolving.grid else {
+            return;
+        };
+        let (r, v) = self.flight(&self.evolving.hot[i], self.evolving.now);
+        let cell = self.evolving.cold[i].cell;
         let g = self.world.gravity;
         let mut best: Option<(f64, u8, i8)> = None;
         for axis in 0..3 {
@@ -138,8 +140,8 @@ impl Simulation {
                 }
             }
         }
-        let now = self.s.now;
-        self.s.cold[i].cross = best.map(|(s, a, d)| (now + s, a, d));
+        let now = self.evolving.now;
+        self.evolving.cold[i].cross = best.map(|(s, a, d)| (now + s, a, d));
     }
 
     /// Push particle `i`'s earliest event (pairs in the neighbourhood, wall, cell crossing).
@@ -153,16 +155,16 @@ impl Simulation {
     /// the crossing made adjacent are searched, and the earliest contact with the others is
     /// the cached one (if its partner has not collided since; else all are searched).
     pub(super) fn predict_after(&mut self, i: usize, entered: Option<(usize, i8)>) {
-        let p = self.s.hot[i];
-        let pc = self.s.cold[i];
+        let p = self.evolving.hot[i];
+        let pc = self.evolving.cold[i];
         let mut best_t = f64::INFINITY;
         let mut best = None;
         if let Some((t, axis, dir)) = pc.cross {
             best_t = t;
             best = Some(EventKind::Cell { axis, dir });
         }
-        if let Some(grid) = &self.s.grid {
-            let particles = &self.s.hot;
+        if let Some(grid) = &self.evolving.grid {
+            let particles = &self.evolving.hot;
             let cached = entered
                 .filter(|_| self.world.crossing_new_cells)
                 .and_then(|_| pc.pair.get())
@@ -172,7 +174,7 @@ impl Simulation {
                     })
                 });
             let mut found = cached.flatten();
-            let now = self.s.now;
+            let now = self.evolving.now;
             let (ri, vi) = self.flight(&p, now);
             let rad_i = f64::from(p.radius);
             let test = |j: u32| {
@@ -192,7 +194,7 @@ impl Simulation {
                 (Some((axis, dir)), Some(_)) => grid.for_entered(pc.cell, axis, dir, test),
                 _ => grid.for_neighbours(pc.cell, test),
             }
-            self.s.cold[i].pair = PairCache::of(found);
+            self.evolving.cold[i].pair = PairCache::of(found);
             if let Some((t, j, count_j)) = found {
                 if t < best_t {
                     best_t = t;
@@ -204,7 +206,7 @@ impl Simulation {
         if let Some(bound) = pc.plate_bound {
             if bound <= best_t.min(own.map_or(f64::INFINITY, |o| o.0)) {
                 self.resolve_plate(i);
-                own = self.s.cold[i].own;
+                own = self.evolving.cold[i].own;
             }
         }
         if let Some((t, w, exact)) = own {
@@ -248,7 +250,7 @@ mod tests {
     #[test]
     fn the_cached_wall_contact_is_the_analytic_one() {
         let sim = Simulation::new(world(), &[ball([2.0, 0.55, 5.0], [1.5, 0.0, 0.0])]).unwrap();
-        let (t, w, exact) = sim.s.cold[0].own.unwrap();
+        let (t, w, exact) = sim.evolving.cold[0].own.unwrap();
         assert_eq!(w, WallId::EndRight);
         assert!(exact);
         assert!((t - (10.0 - 0.5 - 2.0) / 1.5).abs() < 1e-12, "{t}");
@@ -274,7 +276,7 @@ mod tests {
         }
         let mut resolved = sim.clone();
         resolved.resolve_plate(0);
-        assert_eq!(resolved.s.cold[0].own, direct.0);
+        assert_eq!(resolved.evolving.cold[0].own, direct.0);
     }
 
     #[test]
@@ -288,7 +290,7 @@ mod tests {
             ball([5.5, 0.55, 5.0], [-1.0, 0.0, 0.0]),
         ];
         let mut sim = Simulation::new(w, &balls).unwrap();
-        let pair = sim.s.cold[0].pair.get().flatten().unwrap();
+        let pair = sim.evolving.cold[0].pair.get().flatten().unwrap();
         assert_eq!(pair.1, 1);
         assert!((pair.0 - 0.25).abs() < 1e-12, "{pair:?}");
         let next = sim.queue.first().unwrap();

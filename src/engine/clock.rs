@@ -12,11 +12,11 @@ impl Simulation {
         target: SimTime,
         sink: &mut S,
     ) -> Result<(), SimError> {
-        while self.s.cycle < target.cycle {
+        while self.evolving.cycle < target.cycle {
             self.advance_within(self.world.period, sink)?;
             self.rebase();
         }
-        self.advance_within(target.tau.max(self.s.now), sink)
+        self.advance_within(target.tau.max(self.evolving.now), sink)
     }
 
     /// Shift the clock back by one period (docs/physics.md §4.6).
@@ -24,17 +24,17 @@ impl Simulation {
         // Deferred plate searches are done before the shift, from the same clock values as
         // when they were deferred, so that deferring never changes a result.
         for i in 0..self.len() {
-            if self.s.cold[i].plate_bound.is_some() {
+            if self.evolving.cold[i].plate_bound.is_some() {
                 self.resolve_plate(i);
             }
         }
         let dt = self.world.period;
-        self.s.now -= dt;
-        for (h, c) in self.s.hot.iter_mut().zip(&mut self.s.cold) {
+        self.evolving.now -= dt;
+        for (h, c) in self.evolving.hot.iter_mut().zip(&mut self.evolving.cold) {
             particle::shift_times(h, c, dt);
         }
         self.queue.shift(dt);
-        self.s.cycle += 1;
+        self.evolving.cycle += 1;
         if self.reorders() {
             self.renumber();
         }
@@ -70,7 +70,7 @@ mod tests {
         )
         .unwrap();
         let before = sim.state(0);
-        let t_own = sim.s.cold[0].own.map(|o| o.0);
+        let t_own = sim.evolving.cold[0].own.map(|o| o.0);
         sim.rebase();
         assert_eq!(
             sim.time(),
@@ -81,7 +81,10 @@ mod tests {
         );
         let after = sim.state(0);
         assert!((after.r - before.r).length() < 1e-12 && (after.v - before.v).length() < 1e-12);
-        assert_eq!(sim.s.cold[0].own.map(|o| o.0), t_own.map(|t| t - 1.0));
+        assert_eq!(
+            sim.evolving.cold[0].own.map(|o| o.0),
+            t_own.map(|t| t - 1.0)
+        );
         // Advancing to the boundary itself lands on (1, 0).
         let mut sim2 = Simulation::new(sim.world().clone(), &balls).unwrap();
         sim2.advance(SimTime { cycle: 1, tau: 0.0 }, &mut ())

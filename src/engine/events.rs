@@ -13,15 +13,19 @@ impl Simulation {
         j: usize,
         sink: &mut S,
     ) -> Result<(), SimError> {
-        let t = self.s.now;
+        let t = self.evolving.now;
         self.stream(i, t);
         self.stream(j, t);
-        let (pi, pj) = (self.s.hot[i], self.s.hot[j]);
-        let (ci, cj) = (self.s.cold[i], self.s.cold[j]);
+        let (pi, pj) = (self.evolving.hot[i], self.evolving.hot[j]);
+        let (ci, cj) = (self.evolving.cold[i], self.evolving.cold[j]);
         let (si, sj) = (self.sphere(&pi), self.sphere(&pj));
         let dr = pi.r - pj.r;
         let dist = dr.length();
-        self.s.stats.min_gap = self.s.stats.min_gap.min(dist - (si.radius + sj.radius));
+        self.evolving.stats.min_gap = self
+            .evolving
+            .stats
+            .min_gap
+            .min(dist - (si.radius + sj.radius));
         let n = dr / dist;
         let (a, b, out, tc) = contact::pair_contact(
             &self.world,
@@ -36,28 +40,28 @@ impl Simulation {
             Some(o) => {
                 if !(a.v.is_finite() && b.v.is_finite() && a.w.is_finite() && b.w.is_finite()) {
                     return Err(SimError::NonFinite {
-                        particle: self.s.ids[i],
+                        particle: self.evolving.ids[i],
                         time: self.time().absolute(self.world.period),
                     });
                 }
-                self.s.ledger.collisional.add(o.d_energy);
-                self.s.stats.collisions[CollisionKind::BallBall.index()] += 1;
+                self.evolving.ledger.collisional.add(o.d_energy);
+                self.evolving.stats.collisions[CollisionKind::BallBall.index()] += 1;
                 if tc {
-                    self.s.stats.tc_elastic += 1;
+                    self.evolving.stats.tc_elastic += 1;
                 }
                 for (k, body) in [(i, a), (j, b)] {
-                    let h = &mut self.s.hot[k];
+                    let h = &mut self.evolving.hot[k];
                     h.v = body.v;
                     h.count = h.count.wrapping_add(1);
-                    let c = &mut self.s.cold[k];
+                    let c = &mut self.evolving.cold[k];
                     c.w = body.w;
                     c.t_coll = t;
                 }
                 sink.collision(&CollisionRecord {
                     time: self.time(),
                     kind: CollisionKind::BallBall,
-                    i: self.s.ids[i],
-                    j: Some(self.s.ids[j]),
+                    i: self.evolving.ids[i],
+                    j: Some(self.evolving.ids[j]),
                     wall: None,
                     point: pj.r + n * sj.radius,
                     vn: o.vn,
@@ -75,7 +79,7 @@ impl Simulation {
                 self.predict(j);
             }
             None => {
-                self.s.stats.grazing += 1;
+                self.evolving.stats.grazing += 1;
                 self.predict(i);
             }
         }
@@ -88,10 +92,10 @@ impl Simulation {
         w: WallId,
         sink: &mut S,
     ) -> Result<(), SimError> {
-        let t = self.s.now;
+        let t = self.evolving.now;
         self.stream(i, t);
-        let p = self.s.hot[i];
-        let pc = self.s.cold[i];
+        let p = self.evolving.hot[i];
+        let pc = self.evolving.cold[i];
         let sphere = self.sphere(&p);
         let world = &self.world;
         let c = world.container;
@@ -101,15 +105,16 @@ impl Simulation {
         let side_or_end = !matches!(w, WallId::Bottom | WallId::Lid);
         let z_box = if side_or_end { 0.0 } else { c.z_box(phase) };
         let gap = self.wall_gap(w, p.r, sphere.radius, z_box);
-        self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
+        self.evolving.stats.min_gap = self.evolving.stats.min_gap.min(gap);
         if !side_or_end {
-            self.s.stats.max_plate_residual = self.s.stats.max_plate_residual.max(gap.abs());
+            self.evolving.stats.max_plate_residual =
+                self.evolving.stats.max_plate_residual.max(gap.abs());
         }
         let mut r = p.r;
         if world.position_correction {
             r -= gap * n;
-            self.s.stats.max_correction = self.s.stats.max_correction.max(gap.abs());
-            self.s
+            self.evolving.stats.max_correction = self.evolving.stats.max_correction.max(gap.abs());
+            self.evolving
                 .ledger
                 .corrections
                 .add(sphere.mass * (gap * world.gravity.dot(n)));
@@ -130,29 +135,29 @@ impl Simulation {
             pc.t_coll,
         );
         let position_correction = world.position_correction;
-        let q = &mut self.s.hot[i];
-        let qc = &mut self.s.cold[i];
+        let q = &mut self.evolving.hot[i];
+        let qc = &mut self.evolving.cold[i];
         q.r = r;
         match out {
             Some(o) => {
                 if !(a.v.is_finite() && a.w.is_finite()) {
                     return Err(SimError::NonFinite {
-                        particle: self.s.ids[i],
+                        particle: self.evolving.ids[i],
                         time: self.time().absolute(self.world.period),
                     });
                 }
-                self.s.ledger.collisional.add(o.d_energy);
-                self.s
+                self.evolving.ledger.collisional.add(o.d_energy);
+                self.evolving
                     .ledger
                     .wall_work
                     .add(sphere.mass * wall_v.dot(a.v - p.v));
                 let kind = w.kind();
-                self.s.stats.collisions[kind.index()] += 1;
+                self.evolving.stats.collisions[kind.index()] += 1;
                 if tc {
-                    self.s.stats.tc_elastic += 1;
+                    self.evolving.stats.tc_elastic += 1;
                 }
                 if floored {
-                    self.s.stats.floor_recoils += 1;
+                    self.evolving.stats.floor_recoils += 1;
                 }
                 q.v = a.v;
                 q.count = q.count.wrapping_add(1);
@@ -162,7 +167,7 @@ impl Simulation {
                 sink.collision(&CollisionRecord {
                     time: self.time(),
                     kind,
-                    i: self.s.ids[i],
+                    i: self.evolving.ids[i],
                     j: None,
                     wall: Some(w),
                     point: r - sphere.radius * n,
@@ -175,7 +180,7 @@ impl Simulation {
                 });
             }
             None => {
-                self.s.stats.grazing += 1;
+                self.evolving.stats.grazing += 1;
                 qc.touching = None;
             }
         }
@@ -186,25 +191,25 @@ impl Simulation {
     }
 
     pub(super) fn cell_crossing(&mut self, i: usize, axis: usize, dir: i8) -> Result<(), SimError> {
-        let Some(grid) = &mut self.s.grid else {
+        let Some(grid) = &mut self.evolving.grid else {
             return Ok(());
         };
-        let old = self.s.cold[i].cell;
+        let old = self.evolving.cold[i].cell;
         let mut new = old;
         new[axis] += dir as i32;
         if !grid.contains(new) {
-            self.s.stats.escapes += 1;
+            self.evolving.stats.escapes += 1;
             let r = self.state_of(i).r;
             return Err(SimError::Escape {
-                particle: self.s.ids[i],
+                particle: self.evolving.ids[i],
                 time: self.time().absolute(self.world.period),
                 position: r,
             });
         }
         grid.remove(i as u32, old);
         grid.insert(i as u32, new);
-        self.s.cold[i].cell = new;
-        self.s.stats.cell_crossings += 1;
+        self.evolving.cold[i].cell = new;
+        self.evolving.stats.cell_crossings += 1;
         self.refresh_cross(i);
         self.predict_after(i, Some((axis, dir)));
         Ok(())

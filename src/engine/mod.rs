@@ -152,8 +152,8 @@ pub struct Simulation {
     world: World,
     osc: Option<Oscillator>,
     queue: EventQueue,
-    s: Evolving,
-    /// Each particle's slot (index -> slot), the inverse of `s.ids`.
+    evolving: Evolving,
+    /// Each particle's slot (index -> slot), the inverse of `evolving.ids`.
     slots: Vec<u32>,
     /// Checked between events (at the run-away checks): set, the simulation stops.
     stop: Option<Arc<AtomicBool>>,
@@ -207,7 +207,7 @@ impl Simulation {
             queue,
             stop: None,
             slots: identity.clone(),
-            s: Evolving {
+            evolving: Evolving {
                 ids: identity,
                 hot,
                 cold,
@@ -222,16 +222,16 @@ impl Simulation {
             },
         };
         sim.validate_initial()?;
-        sim.s.ledger.initial = sim.energy().0;
+        sim.evolving.ledger.initial = sim.energy().0;
         let n = sim.len();
         for i in 0..n {
-            if let Some(g) = &mut sim.s.grid {
-                let r = sim.s.hot[i].r;
+            if let Some(g) = &mut sim.evolving.grid {
+                let r = sim.evolving.hot[i].r;
                 let cell = g.cell_of(r).ok_or_else(|| {
                     SimError::InitialState(format!("particle {i} at {r} is outside the box"))
                 })?;
                 g.insert(i as u32, cell);
-                sim.s.cold[i].cell = cell;
+                sim.evolving.cold[i].cell = cell;
             }
         }
         sim.check_pair_overlaps()?;
@@ -247,7 +247,13 @@ impl Simulation {
 
     fn validate_initial(&self) -> Result<(), SimError> {
         let z_box = self.z_box(0.0);
-        for (i, (p, c)) in self.s.hot.iter().zip(&self.s.cold).enumerate() {
+        for (i, (p, c)) in self
+            .evolving
+            .hot
+            .iter()
+            .zip(&self.evolving.cold)
+            .enumerate()
+        {
             if !(p.r.is_finite() && p.v.is_finite() && c.w.is_finite()) {
                 return Err(SimError::InitialState(format!(
                     "particle {i} has a non-finite position, velocity or spin"
@@ -268,13 +274,13 @@ impl Simulation {
     /// Pair overlaps in the initial state, through the grid (cells are at least the largest
     /// diameter wide, so overlapping balls are neighbours): O(N) at any size.
     fn check_pair_overlaps(&self) -> Result<(), SimError> {
-        let Some(grid) = &self.s.grid else {
+        let Some(grid) = &self.evolving.grid else {
             return Ok(());
         };
-        let hot = &self.s.hot;
+        let hot = &self.evolving.hot;
         for (i, p) in hot.iter().enumerate() {
             let mut overlap = None;
-            grid.for_neighbours(self.s.cold[i].cell, |j| {
+            grid.for_neighbours(self.evolving.cold[i].cell, |j| {
                 let j = j as usize;
                 let q = &hot[j];
                 let d2 = (f64::from(p.radius) + f64::from(q.radius)).powi(2) * (1.0 - 1e-12);
@@ -304,22 +310,22 @@ impl Simulation {
         &self.world
     }
     pub fn stats(&self) -> &Stats {
-        &self.s.stats
+        &self.evolving.stats
     }
     pub fn ledger(&self) -> &Ledger {
-        &self.s.ledger
+        &self.evolving.ledger
     }
     pub fn len(&self) -> usize {
-        self.s.hot.len()
+        self.evolving.hot.len()
     }
     pub fn is_empty(&self) -> bool {
-        self.s.hot.is_empty()
+        self.evolving.hot.is_empty()
     }
     /// The current time.
     pub fn time(&self) -> SimTime {
         SimTime {
-            cycle: self.s.cycle,
-            tau: self.s.now,
+            cycle: self.evolving.cycle,
+            tau: self.evolving.now,
         }
     }
     pub fn queue_len(&self) -> usize {
@@ -344,7 +350,7 @@ impl Simulation {
 
     /// Radius of particle `i`.
     pub fn radius(&self, i: usize) -> f64 {
-        self.s.hot[self.slot(i)].radius.into()
+        self.evolving.hot[self.slot(i)].radius.into()
     }
 
     /// The radii of all particles, in order.
@@ -372,11 +378,11 @@ impl Simulation {
     /// The state of the particle in `slot` at the current time.
     #[inline]
     fn state_of(&self, slot: usize) -> ParticleState {
-        let (r, v) = self.flight(&self.s.hot[slot], self.s.now);
+        let (r, v) = self.flight(&self.evolving.hot[slot], self.evolving.now);
         ParticleState {
             r,
             v,
-            w: self.s.cold[slot].w,
+            w: self.evolving.cold[slot].w,
         }
     }
 
@@ -388,14 +394,14 @@ impl Simulation {
     /// Move the stored state of the particle in slot `i` to time `t`.
     #[inline]
     fn stream(&mut self, i: usize, t: f64) {
-        let p = self.s.hot[i];
+        let p = self.evolving.hot[i];
         if p.t != t {
             let (r, v) = self.flight(&p, t);
-            let q = &mut self.s.hot[i];
+            let q = &mut self.evolving.hot[i];
             q.r = r;
             q.v = v;
             q.t = t;
-            self.s.cold[i].touching = None;
+            self.evolving.cold[i].touching = None;
         }
     }
 
@@ -408,7 +414,7 @@ impl Simulation {
         for i in 0..self.len() {
             let slot = self.slot(i);
             let s = self.state_of(slot);
-            let sphere = self.sphere(&self.s.hot[slot]);
+            let sphere = self.sphere(&self.evolving.hot[slot]);
             let k = collision::kinetic_energy(s.v, s.w, sphere);
             let pe = -sphere.mass * g.dot(s.r);
             e += k + pe;
@@ -464,16 +470,16 @@ impl Simulation {
             let i = ev.i as usize;
             self.prefetch_next();
             debug_assert!(
-                ev.time >= self.s.now - 1e-9,
+                ev.time >= self.evolving.now - 1e-9,
                 "event in the past: {} < {}",
                 ev.time,
-                self.s.now
+                self.evolving.now
             );
-            self.s.now = ev.time.max(self.s.now);
+            self.evolving.now = ev.time.max(self.evolving.now);
             match ev.kind {
                 EventKind::Pair { j, count_j } => {
-                    if self.s.hot[j as usize].count != count_j {
-                        self.s.stats.repredictions += 1;
+                    if self.evolving.hot[j as usize].count != count_j {
+                        self.evolving.stats.repredictions += 1;
                         self.predict(i);
                         continue;
                     }
@@ -481,16 +487,16 @@ impl Simulation {
                 }
                 EventKind::Wall(w) => self.wall_collision(i, w, sink)?,
                 EventKind::Recheck => {
-                    self.stream(i, self.s.now);
+                    self.stream(i, self.evolving.now);
                     self.refresh_own(i);
                     self.predict(i);
                     continue;
                 }
                 EventKind::Cell { axis, dir } => self.cell_crossing(i, axis as usize, dir)?,
             }
-            self.s.processed += 1;
-            self.s.cold[i].recent += 1;
-            if self.s.processed >= self.s.check_at {
+            self.evolving.processed += 1;
+            self.evolving.cold[i].recent += 1;
+            if self.evolving.processed >= self.evolving.check_at {
                 self.check_rate()?;
                 if self
                     .stop
@@ -503,7 +509,7 @@ impl Simulation {
                 }
             }
         }
-        self.s.now = t_end;
+        self.evolving.now = t_end;
         Ok(())
     }
 
@@ -518,7 +524,10 @@ impl Simulation {
         let ahead = self.queue.lookahead();
         let runners_up = self.queue.runners_up().iter().map(|ev| ev.i);
         for i in runners_up.chain(ahead) {
-            if let (Some(h), Some(c)) = (self.s.hot.get(i as usize), self.s.cold.get(i as usize)) {
+            if let (Some(h), Some(c)) = (
+                self.evolving.hot.get(i as usize),
+                self.evolving.cold.get(i as usize),
+            ) {
                 queue::prefetch(h);
                 queue::prefetch(c);
             }
@@ -527,13 +536,13 @@ impl Simulation {
 
     fn check_rate(&mut self) -> Result<(), SimError> {
         let period = self.world.period;
-        let dt = self.time().absolute(period) - self.s.check_time.absolute(period);
+        let dt = self.time().absolute(period) - self.evolving.check_time.absolute(period);
         let every = check_every(self.len());
-        let events = self.s.processed - (self.s.check_at - every);
+        let events = self.evolving.processed - (self.evolving.check_at - every);
         let rate = events as f64 / (self.len() as f64 * dt);
         if rate > self.world.max_event_rate {
             let mut busy: Vec<(usize, u32)> = (0..self.len())
-                .map(|i| (i, self.s.cold[self.slot(i)].recent))
+                .map(|i| (i, self.evolving.cold[self.slot(i)].recent))
                 .collect();
             busy.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
             let busiest = busy
@@ -549,11 +558,11 @@ impl Simulation {
                 busiest,
             });
         }
-        for c in &mut self.s.cold {
+        for c in &mut self.evolving.cold {
             c.recent = 0;
         }
-        self.s.check_time = self.time();
-        self.s.check_at = self.s.processed + every;
+        self.evolving.check_time = self.time();
+        self.evolving.check_at = self.evolving.processed + every;
         Ok(())
     }
 
@@ -563,30 +572,30 @@ impl Simulation {
     /// error and the stats; returns an error if a particle is outside the container.
     pub fn audit(&mut self) -> Result<(), SimError> {
         let (e, scale) = self.energy();
-        self.s.ledger.audit(e, scale);
+        self.evolving.ledger.audit(e, scale);
         let mut first_escape = None;
-        let z_box = self.z_box(self.s.now);
+        let z_box = self.z_box(self.evolving.now);
         for i in 0..self.len() {
             let s = self.state(i);
             let rad = self.radius(i);
             if let Some((_, gap)) = self.worst_wall_gap(s.r, rad, z_box) {
-                self.s.stats.min_gap = self.s.stats.min_gap.min(gap);
+                self.evolving.stats.min_gap = self.evolving.stats.min_gap.min(gap);
                 if gap < -ESCAPE_TOL {
-                    self.s.stats.escapes += 1;
+                    self.evolving.stats.escapes += 1;
                     first_escape.get_or_insert((i, s.r));
                 }
             }
-            if let Some(grid) = &self.s.grid {
+            if let Some(grid) = &self.evolving.grid {
                 let mut worst = 0.0f64;
                 let slot = self.slots[i];
-                grid.for_neighbours(self.s.cold[slot as usize].cell, |j| {
+                grid.for_neighbours(self.evolving.cold[slot as usize].cell, |j| {
                     if j > slot {
-                        let q = &self.s.hot[j as usize];
+                        let q = &self.evolving.hot[j as usize];
                         let contact = rad + f64::from(q.radius);
                         worst = worst.min((s.r - self.state_of(j as usize).r).length() - contact);
                     }
                 });
-                self.s.stats.min_gap = self.s.stats.min_gap.min(worst);
+                self.evolving.stats.min_gap = self.evolving.stats.min_gap.min(worst);
             }
         }
         match first_escape {

@@ -40,14 +40,14 @@ fn morton(c: [i32; 3]) -> u64 {
 impl Simulation {
     /// Whether particles are renumbered at rebases.
     pub(super) fn reorders(&self) -> bool {
-        self.s.grid.is_some() && self.world.particle_order.reorders(self.len())
+        self.evolving.grid.is_some() && self.world.particle_order.reorders(self.len())
     }
 
     /// Store the particles in Morton order of their cells (ties: the order they had).
     pub(super) fn renumber(&mut self) {
         let n = self.len();
         let mut keys: Vec<(u64, u32)> = self
-            .s
+            .evolving
             .cold
             .iter()
             .enumerate()
@@ -66,24 +66,24 @@ impl Simulation {
             new_of_old[old as usize] = new as u32;
         }
         let mut hot = memory::with_capacity(n);
-        hot.extend(keys.iter().map(|&(_, old)| self.s.hot[old as usize]));
-        self.s.hot = hot;
+        hot.extend(keys.iter().map(|&(_, old)| self.evolving.hot[old as usize]));
+        self.evolving.hot = hot;
         let mut cold = memory::with_capacity(n);
         cold.extend(keys.iter().map(|&(_, old)| {
-            let mut c = self.s.cold[old as usize];
+            let mut c = self.evolving.cold[old as usize];
             c.pair = c.pair.relabelled(&new_of_old);
             c
         }));
-        self.s.cold = cold;
+        self.evolving.cold = cold;
         let ids: Vec<u32> = keys
             .iter()
-            .map(|&(_, old)| self.s.ids[old as usize])
+            .map(|&(_, old)| self.evolving.ids[old as usize])
             .collect();
         for (slot, &id) in ids.iter().enumerate() {
             self.slots[id as usize] = slot as u32;
         }
-        self.s.ids = ids;
-        if let Some(grid) = &mut self.s.grid {
+        self.evolving.ids = ids;
+        if let Some(grid) = &mut self.evolving.grid {
             grid.relabel(&new_of_old);
         }
         self.queue.relabel(&new_of_old);

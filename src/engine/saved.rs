@@ -42,7 +42,7 @@ pub struct EngineState {
 impl Simulation {
     /// The evolving state, for a checkpoint.
     pub fn save_state(&self) -> EngineState {
-        let s = &self.s;
+        let s = &self.evolving;
         EngineState {
             state: SavedState {
                 particles: s
@@ -106,7 +106,7 @@ impl Simulation {
             world,
             osc,
             queue,
-            s,
+            evolving: s,
             slots,
             stop: None,
         })
