@@ -55,6 +55,11 @@ fn sharded_and_merged_sweep_equals_the_unsharded_one_exactly() {
     assert_eq!(whole.records.len(), 4);
     assert_eq!(whole.table.rows.len(), 2);
     assert!(!whole.interrupted);
+    // Two seeds of 30 cycles after 5 of warm-up: 50 measured cycles, whole (the blocks' span
+    // ends at the last event, a fraction of a period short).
+    for row in &whole.table.rows {
+        assert_eq!(row.cycles, 50.0, "{:?}", row.values);
+    }
 
     let mut shard_dirs = Vec::new();
     for i in 0..2 {
@@ -246,7 +251,21 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
         assert!(!r["switches"]["tc_walls"].is_null());
     }
     let ablation = results["ablation"].as_array().unwrap();
-    assert_eq!(ablation.len(), 14 * 3);
+    // 16 variants (the stated model, five behaviours alone, the 1998 model, five removed, TC
+    // off in both, the displacement estimator in both) at three mu_w.
+    assert_eq!(ablation.len(), 16 * 3);
+    let tc_off: Vec<_> = ablation
+        .iter()
+        .filter(|r| {
+            r["switches"]["compat"].is_string()
+                && r["variant"].as_str().is_some_and(|v| v.contains("TC off"))
+        })
+        .collect();
+    assert_eq!(tc_off.len(), 2 * 3);
+    // Runs given in cycles report whole cycles: 2000 measured after the warm-up.
+    for r in runs.iter().filter(|r| r["scene"] == "monolayer") {
+        assert_eq!(r["cycles"], serde_json::json!(2000.0), "run {r}");
+    }
     for r in runs {
         for k in [
             "scene", "cycles", "samples", "sigma_x", "p0_sigma", "kurtosis", "fit",
@@ -261,6 +280,12 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
     assert!(report.contains("Wall time"));
     assert!(report.contains("| quantity | paper | stated model | agrees | bizon1998 | agrees |"));
     assert!(report.contains("## Ablation"));
+    assert!(report.contains("## TC on and off"));
+    let alpha_row = report
+        .lines()
+        .find(|l| l.starts_with("| α, global fit, μ_w = 0 |"))
+        .expect("the alpha row");
+    assert!(alpha_row.contains("with TC off"), "{alpha_row}");
 
     let sig = |x: Option<f64>, e: Option<f64>| (x.unwrap(), e.unwrap());
     // Map model (exactly solvable): gamma = 0 Gaussian, gamma > 0 peaked with fat tails.

@@ -132,6 +132,9 @@ pub struct PlannedRun {
     pub setup: Setup,
     /// Simulated time, s (MD scenes).
     pub duration_s: f64,
+    /// The length as asked for (MD scenes): in whole cycles when given so, so that the run
+    /// ends exactly on a cycle boundary and reports whole cycles.
+    pub length: Option<RunLength>,
     /// Total cycles of the run, warm-up included (MD scenes).
     pub cycles: u64,
 }
@@ -274,8 +277,8 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
                 label: lbl.clone(),
                 message: e.to_string(),
             })?;
-            let (duration_s, cycles) = if is_map {
-                (0.0, 0)
+            let (duration_s, cycles, length) = if is_map {
+                (0.0, 0, None)
             } else {
                 let length =
                     RunLength::from_flags(spec.cycles, spec.duration, &setup).map_err(|e| {
@@ -297,7 +300,7 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
                         ),
                     });
                 }
-                (d, c)
+                (d, c, Some(length))
             };
             runs.push(PlannedRun {
                 index,
@@ -306,6 +309,7 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
                 seed,
                 setup,
                 duration_s,
+                length,
                 cycles,
             });
         }

@@ -94,7 +94,12 @@ pub fn execute_run(
         let plan = RunPlan {
             measure: Some(MeasureOptions::for_run(setup, run_plan.cycles, spec.blocks)),
             stop: stop.clone(),
-            ..RunPlan::new(setup.clone(), RunLength::Seconds(run_plan.duration_s))
+            ..RunPlan::new(
+                setup.clone(),
+                run_plan
+                    .length
+                    .unwrap_or(RunLength::Seconds(run_plan.duration_s)),
+            )
         };
         let run = execute(plan, &mut []).map_err(|e| fail(e.to_string()))?;
         let result = run

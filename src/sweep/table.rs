@@ -137,6 +137,22 @@ fn json_of(v: &toml::Value) -> serde_json::Value {
     serde_json::to_value(v).unwrap_or_else(|_| serde_json::Value::String(v.to_string()))
 }
 
+/// The measured cycles of runs that each ended on a cycle boundary (as runs given in cycles
+/// do): their cycles after the warm-up, summed. `None` if one did not (its measured span is
+/// then the blocks' span, up to the last event, a fraction of a period short of the end).
+fn measured_whole_cycles(runs: &[&RunRecord]) -> Option<f64> {
+    runs.iter()
+        .map(|r| {
+            let s = r.summary.as_ref()?;
+            match s.cycles {
+                crate::run::Cycles::Whole(c) => Some(c.saturating_sub(s.parameters.warmup_cycles)),
+                crate::run::Cycles::Fraction(_) => None,
+            }
+        })
+        .sum::<Option<u64>>()
+        .map(|c| c as f64)
+}
+
 fn row_of(scene: &str, runs: &[&RunRecord]) -> (SweepRow, Option<MeasurementResult>) {
     let first = runs[0];
     let values = first
@@ -191,7 +207,9 @@ fn row_of(scene: &str, runs: &[&RunRecord]) -> (SweepRow, Option<MeasurementResu
     }
     row.cycles = match &merged.map {
         Some(m) => m.iterations as f64,
-        None => merged.pooled().map_or(0.0, |b| b.span()),
+        None => {
+            measured_whole_cycles(runs).unwrap_or_else(|| merged.pooled().map_or(0.0, |b| b.span()))
+        }
     };
     match crate::map::summary(&merged) {
         Ok(s) => {
