@@ -8,7 +8,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::histogram::Axis;
-use super::result::{Band, Block, MeasurementResult, PhaseAcc, Source};
+use super::result::{Band, Block, MeasurementResult, PhaseAcc};
+use super::source::Source;
 use super::AnalysisError;
 use crate::config::BandReference;
 use crate::engine::{CollisionRecord, Container};

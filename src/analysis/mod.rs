@@ -19,6 +19,8 @@ pub mod histogram;
 pub mod hotelling;
 pub mod measure;
 pub mod result;
+pub mod source;
+pub mod summary;
 
 pub use distribution::{DistBin, Distribution};
 pub use fit::{
@@ -27,9 +29,11 @@ pub use fit::{
 };
 pub use histogram::{Axis, CompensatedSum, Histogram, Moments};
 pub use measure::{MeasureOptions, Measurement};
-pub use result::{
-    AnalysisOptions, Band, BandSummary, Block, FitSummary, MapExact, MapInfo, MapMethod,
-    MeasurementResult, MeasurementSummary, PhaseAcc, PhaseSummary, PhaseVariation, Source,
+pub use result::{Band, Block, MeasurementResult, PhaseAcc};
+pub use source::{MapInfo, MapMethod, Source};
+pub use summary::{
+    AnalysisOptions, BandSummary, FitSummary, MapExact, MeasurementSummary, PhaseSummary,
+    PhaseVariation,
 };
 
 /// What can go wrong in the analysis. Every message says which input was at fault.

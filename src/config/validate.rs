@@ -10,34 +10,67 @@ use crate::physics::model::{RestitutionLaw, TcScope, TcWalls};
 
 /// Checks shared by every scene; scene-specific checks live with the scenes.
 pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
-    let finite_pos = |key: &'static str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "a finite number > 0"))
-        }
-    };
-    let finite_nonneg = |key: &'static str, v: f64| {
-        if v.is_finite() && v >= 0.0 {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "a finite number >= 0"))
-        }
-    };
-    let restitution = |key: &'static str, v: f64| {
-        if v.is_finite() && v > 0.0 && v <= 1.0 {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "in (0, 1]"))
-        }
-    };
-    let beta = |key: &'static str, v: f64| {
-        if v.is_finite() && (-1.0..=1.0).contains(&v) {
-            Ok(())
-        } else {
-            Err(out_of_range(key, v, "in [-1, 1]"))
-        }
-    };
+    check_sizes(p)?;
+    check_materials(p)?;
+    check_gravity(p)?;
+    check_box(p)?;
+    check_start(p)?;
+    check_run(p)?;
+    check_map(p)?;
+    check_consistency(p)
+}
+
+/// `v` finite and > 0.
+fn finite_pos(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(out_of_range(key, v, "a finite number > 0"))
+    }
+}
+
+/// `v` finite and >= 0.
+fn finite_nonneg(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(out_of_range(key, v, "a finite number >= 0"))
+    }
+}
+
+/// A coefficient of restitution, in (0, 1].
+fn restitution(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 && v <= 1.0 {
+        Ok(())
+    } else {
+        Err(out_of_range(key, v, "in (0, 1]"))
+    }
+}
+
+/// A tangential restitution, in [-1, 1].
+fn beta(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && (-1.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(out_of_range(key, v, "in [-1, 1]"))
+    }
+}
+
+/// A side of the box, in [1, BOX_MAX] diameters (`why` adds to the message).
+fn box_side(key: &'static str, v: f64, why: &str) -> Result<(), ConfigError> {
+    if v.is_finite() && (1.0..=BOX_MAX).contains(&v) {
+        Ok(())
+    } else {
+        Err(out_of_range(
+            key,
+            v,
+            &format!("a number in [1, 1e6] (diameters){why}"),
+        ))
+    }
+}
+
+/// The number of spheres.
+fn check_sizes(p: &Params) -> Result<(), ConfigError> {
     if p.n == 0 || p.n > MAX_PARTICLES {
         return Err(out_of_range(
             "n",
@@ -48,6 +81,11 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
             ),
         ));
     }
+    Ok(())
+}
+
+/// Sizes, density, the drive and the contact laws.
+fn check_materials(p: &Params) -> Result<(), ConfigError> {
     finite_pos("diameter", p.diameter)?;
     finite_pos("density", p.density)?;
     finite_nonneg("frequency", p.frequency)?;
@@ -67,6 +105,11 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
     }
     finite_nonneg("tc", p.tc)?;
     finite_nonneg("gravity", p.gravity)?;
+    Ok(())
+}
+
+/// The tilt of gravity.
+fn check_gravity(p: &Params) -> Result<(), ConfigError> {
     if !(p.tilt_deg.is_finite() && (0.0..90.0).contains(&p.tilt_deg)) {
         return Err(out_of_range("tilt_deg", p.tilt_deg, "in [0, 90)"));
     }
@@ -77,21 +120,14 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
             "a finite angle",
         ));
     }
-    if !(p.box_width.is_finite() && (1.0..=BOX_MAX).contains(&p.box_width)) {
-        return Err(out_of_range(
-            "box_width",
-            p.box_width,
-            "a number in [1, 1e6] (diameters)",
-        ));
-    }
+    Ok(())
+}
+
+/// The box, the size distribution, the layer's depth and the packing.
+fn check_box(p: &Params) -> Result<(), ConfigError> {
+    box_side("box_width", p.box_width, "")?;
     if let Some(gap) = p.box_gap {
-        if !(gap.is_finite() && (1.0..=BOX_MAX).contains(&gap)) {
-            return Err(out_of_range(
-                "box_gap",
-                gap,
-                "a number in [1, 1e6] (diameters): the spheres must fit",
-            ));
-        }
+        box_side("box_gap", gap, ": the spheres must fit")?;
     }
     if !(p.polydispersity.is_finite() && (0.0..=MAX_POLYDISPERSITY).contains(&p.polydispersity)) {
         return Err(out_of_range(
@@ -128,18 +164,17 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
             ));
         }
     }
-    if !(p.box_height.is_finite() && (1.0..=BOX_MAX).contains(&p.box_height)) {
-        return Err(out_of_range(
-            "box_height",
-            p.box_height,
-            "a number in [1, 1e6] (diameters)",
-        ));
-    }
+    box_side("box_height", p.box_height, "")?;
     if let Some(phi) = p.packing_fraction {
         if !(phi.is_finite() && phi > 0.0 && phi <= 0.5) {
             return Err(out_of_range("packing_fraction", phi, "in (0, 0.5]"));
         }
     }
+    Ok(())
+}
+
+/// The initial state.
+fn check_start(p: &Params) -> Result<(), ConfigError> {
     for (key, v) in [
         ("initial_position", p.initial_position),
         ("initial_velocity", p.initial_velocity),
@@ -151,6 +186,11 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
     }
     finite_nonneg("initial_speed", p.initial_speed)?;
     finite_nonneg("initial_spin_rms", p.initial_spin_rms)?;
+    Ok(())
+}
+
+/// The run's length, the engine's tolerances, the band, the sampling and the frames.
+fn check_run(p: &Params) -> Result<(), ConfigError> {
     if p.cycles == 0 {
         return Err(out_of_range("cycles", p.cycles, "at least 1"));
     }
@@ -211,6 +251,11 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
             "`window` when tc_scope = \"pairs\" (TC then never touches a wall)",
         ));
     }
+    Ok(())
+}
+
+/// The map model.
+fn check_map(p: &Params) -> Result<(), ConfigError> {
     finite_nonneg("damping", p.damping)?;
     if !(p.kick_probability.is_finite() && p.kick_probability > 0.0 && p.kick_probability <= 1.0) {
         return Err(out_of_range(
@@ -222,6 +267,11 @@ pub fn validate_common(p: &Params) -> Result<(), ConfigError> {
     if p.iterations == 0 {
         return Err(out_of_range("iterations", p.iterations, "at least 1"));
     }
+    Ok(())
+}
+
+/// Keys that must agree with each other.
+fn check_consistency(p: &Params) -> Result<(), ConfigError> {
     // The drive needs gravity to define Gamma, and the velocity law needs it for sqrt(g d).
     if p.gamma > 0.0 && p.frequency > 0.0 && p.gravity <= 0.0 {
         return Err(out_of_range(
