@@ -172,7 +172,7 @@ fn the_test_detects_a_wrong_distribution() {
 fn map_run_reports_like_a_measurement() {
     for gamma in [0.0, 0.01] {
         let r = run_map(&MapParams {
-            gamma,
+            damping: gamma,
             iterations: 100_000_000,
             ..MapParams::default()
         })
@@ -308,7 +308,7 @@ fn results_merge_like_a_single_accumulation() {
     assert_eq!(s.blocks, 8);
     // Incompatible results do not merge.
     let mut g0 = run_map(&MapParams {
-        gamma: 0.0,
+        damping: 0.0,
         iterations: 1000,
         blocks: 2,
         ..MapParams::default()

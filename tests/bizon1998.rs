@@ -334,6 +334,6 @@ fn compat_sets_the_behaviour_keys_and_explicit_keys_win() {
     assert_eq!(q.sidewall_slip, sidewall::config::WallSlip::Moving);
     assert_eq!(q.tc_walls, sidewall::physics::model::TcWalls::Always);
     let none = common::setup("monolayer", &[]).params;
-    assert_eq!(none.compat, sidewall::config::Compat::None);
+    assert_eq!(none.compat, sidewall::config::Compat::Stated);
     assert!(none.tc_tangential_bottom.is_none());
 }

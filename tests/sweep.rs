@@ -312,7 +312,7 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
     // Monolayer: non-Gaussian, over-populated tails at every mu_w (kurtosis above 3, the global
     // alpha below 2 at mu_w = 0, paper: 1.8); no depletion at v_x = 0 with sidewall friction;
     // a ball hits the sidewalls more often than other balls.
-    for r in &out.md.rows {
+    for r in &out.monolayer.rows {
         let mu = r.values["mu_wall"].as_f64().unwrap();
         let (k, ke) = sig(r.kurtosis, r.kurtosis_err);
         assert!(k - 3.0 > 3.0 * ke, "mu_w = {mu}: kurtosis {k} ± {ke}");
@@ -343,7 +343,7 @@ fn quick_reproduce_writes_figures_and_gives_the_qualitative_results() {
     // The paper's central statement holds in the 1998 model: the peak grows with mu_w.
     let p0 = |v: &str, mu: f64| {
         let r = out
-            .md
+            .monolayer
             .rows
             .iter()
             .find(|r| r.values["variant"] == v && r.values["mu_wall"].as_f64() == Some(mu))
@@ -379,7 +379,10 @@ fn variants_cross_the_varied_keys() {
         runs.iter().map(variant_of).collect::<Vec<_>>(),
         ["stated", "stated", "bizon1998", "bizon1998"]
     );
-    assert_eq!(runs[0].setup.params.compat, sidewall::config::Compat::None);
+    assert_eq!(
+        runs[0].setup.params.compat,
+        sidewall::config::Compat::Stated
+    );
     assert_eq!(
         runs[2].setup.params.compat,
         sidewall::config::Compat::Bizon1998

@@ -198,7 +198,7 @@ impl MeasurementResult {
             && self.phases == other.phases
             && self.block_length == other.block_length
             && match (&self.map, &other.map) {
-                (Some(a), Some(b)) => a.gamma == b.gamma && a.p == b.p,
+                (Some(a), Some(b)) => a.damping == b.damping && a.p == b.p,
                 (None, None) => true,
                 _ => false,
             };

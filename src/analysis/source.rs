@@ -26,7 +26,9 @@ pub enum MapMethod {
 /// The parameters of a map run, as recorded in its [`MeasurementResult`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MapInfo {
-    pub gamma: f64,
+    /// Damping per iteration (the paper's gamma; `gamma` in result files).
+    #[serde(rename = "gamma")]
+    pub damping: f64,
     pub p: f64,
     pub iterations: u64,
     pub method: MapMethod,

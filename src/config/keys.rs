@@ -110,7 +110,7 @@ pub const KEYS: &[KeyDoc] = &[
     KeyDoc {
         key: "compat",
         unit: "",
-        doc: "`none`: the model the paper states; `bizon1998`: the 1998 code's model (sets the \
+        doc: "`none` (or `stated`): the model the paper states; `bizon1998`: the 1998 code's model (sets the \
               defaults of tc_walls, tc_tangential_bottom, sidewall_slip, sidewall_spin, \
               bottom_spin, mass_law; a key given explicitly wins)",
     },

@@ -52,9 +52,11 @@ pub enum WallSlip {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Compat {
-    /// The model the paper states (default).
+    /// The model the paper states (default). Written `none` (the key's value since it
+    /// existed); `stated`, the name the reports use, is read as the same.
     #[default]
-    None,
+    #[serde(rename = "none", alias = "stated")]
+    Stated,
     /// The model the 1998 Bizon et al. code implements as released (docs/physics.md, "The
     /// 1998 code"): `tc_walls = always`, `tc_tangential_bottom = walton`,
     /// `sidewall_slip = static`, `sidewall_spin = reversed`, `bottom_spin = reversed`,
@@ -67,7 +69,7 @@ impl Compat {
     pub fn preset(self) -> Vec<(&'static str, Option<toml::Value>)> {
         let s = |v: &str| Some(toml::Value::String(v.to_string()));
         match self {
-            Compat::None => vec![
+            Compat::Stated => vec![
                 ("tc_walls", s("window")),
                 ("tc_tangential_bottom", None),
                 ("sidewall_slip", s("moving")),
@@ -336,7 +338,7 @@ impl Params {
             tc: 3.7e-4,
             tc_scope: TcScope::All,
             tc_tangential: TcTangential::Smooth,
-            compat: Compat::None,
+            compat: Compat::Stated,
             tc_walls: TcWalls::Window,
             tc_tangential_bottom: None,
             sidewall_slip: WallSlip::Moving,
@@ -575,6 +577,17 @@ mod tests {
         let text = p.to_toml_documented("monolayer");
         let back: Params = text.parse::<toml::Table>().unwrap().try_into().unwrap();
         assert_eq!(back, p);
+    }
+
+    /// `compat = "stated"`, the reports' name of the stated model, reads as `none`, which stays
+    /// what summaries write.
+    #[test]
+    fn compat_stated_is_none() {
+        let mut t = toml::Table::new();
+        t.insert("compat".into(), toml::Value::String("stated".into()));
+        let p = Params::paper().with_overrides(&t).unwrap();
+        assert_eq!(p.compat, Compat::Stated);
+        assert_eq!(p.to_table()["compat"].as_str(), Some("none"));
     }
 
     #[test]

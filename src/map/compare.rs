@@ -56,11 +56,11 @@ fn group_fractions(h: &Histogram, gs: &[(usize, usize)]) -> Vec<f64> {
 /// `min_prob` that both tests use; `None` with fewer than two groups.
 fn exact_groups(
     h: &Histogram,
-    gamma: f64,
+    damping: f64,
     p: f64,
     min_prob: f64,
 ) -> Option<(BinProbabilities, Vec<(usize, usize)>)> {
-    let exact = exact_bin_probabilities(gamma, p, &h.axis.edges());
+    let exact = exact_bin_probabilities(damping, p, &h.axis.edges());
     let gs = groups(&exact, min_prob);
     (gs.len() >= 2).then_some((exact, gs))
 }
@@ -70,11 +70,11 @@ fn exact_groups(
 /// fractions. `None` if there are too few blocks for the number of groups.
 pub fn test_against_exact(
     blocks: &[Histogram],
-    gamma: f64,
+    damping: f64,
     p: f64,
     min_prob: f64,
 ) -> Option<TestResult> {
-    let (exact, gs) = exact_groups(blocks.first()?, gamma, p, min_prob)?;
+    let (exact, gs) = exact_groups(blocks.first()?, damping, p, min_prob)?;
     let mut expected: Vec<f64> = gs
         .iter()
         .map(|&(a, b)| exact.bins[a..b].iter().sum::<f64>())
@@ -90,11 +90,11 @@ pub fn test_against_exact(
 pub fn test_two_sample(
     a: &[Histogram],
     b: &[Histogram],
-    gamma: f64,
+    damping: f64,
     p: f64,
     min_prob: f64,
 ) -> Option<TestResult> {
-    let (_, gs) = exact_groups(a.first()?, gamma, p, min_prob)?;
+    let (_, gs) = exact_groups(a.first()?, damping, p, min_prob)?;
     let fa: Vec<Vec<f64>> = a.iter().map(|h| group_fractions(h, &gs)).collect();
     let fb: Vec<Vec<f64>> = b.iter().map(|h| group_fractions(h, &gs)).collect();
     hotelling_two_sample(&fa, &fb)
@@ -117,22 +117,22 @@ pub struct ConvergencePoint {
 /// The Monte Carlo error against the exact distribution versus iterations and wall time, one
 /// single-stream run per entry of `iterations` (stream = index).
 pub fn convergence(
-    gamma: f64,
+    damping: f64,
     p: f64,
     iterations: &[u64],
     seed: u64,
     method: MapMethod,
 ) -> Result<Vec<ConvergencePoint>, AnalysisError> {
-    check(gamma, p)?;
-    let axis = map_axis(gamma, p);
-    let exact = exact_bin_probabilities(gamma, p, &axis.edges());
+    check(damping, p)?;
+    let axis = map_axis(damping, p);
+    let exact = exact_bin_probabilities(damping, p, &axis.edges());
     let mut out = Vec::with_capacity(iterations.len());
     for (i, &n) in iterations.iter().enumerate() {
         let mut h = Histogram::new(axis);
         let mut m = Moments::default();
         let mut rng = map_rng(seed, i as u64);
         let t0 = Instant::now();
-        simulate(method, gamma, p, n, &mut rng, &mut h, &mut m)?;
+        simulate(method, damping, p, n, &mut rng, &mut h, &mut m)?;
         let wall_s = t0.elapsed().as_secs_f64();
         let nf = h.entries().max(1) as f64;
         let mut tv = (h.underflow as f64 / nf - exact.below).abs()

@@ -4,10 +4,10 @@
 use crate::analysis::{AnalysisError, Axis};
 
 /// Check the map's parameters: gamma >= 0 and finite, 0 < p <= 1.
-pub fn check(gamma: f64, p: f64) -> Result<(), AnalysisError> {
-    if !(gamma >= 0.0 && gamma.is_finite()) {
+pub fn check(damping: f64, p: f64) -> Result<(), AnalysisError> {
+    if !(damping >= 0.0 && damping.is_finite()) {
         return Err(AnalysisError::InvalidParameter(format!(
-            "map gamma = {gamma}: must be >= 0"
+            "map damping = {damping}: must be >= 0"
         )));
     }
     if !(p > 0.0 && p <= 1.0) {
@@ -19,24 +19,24 @@ pub fn check(gamma: f64, p: f64) -> Result<(), AnalysisError> {
 }
 
 /// `<v^2>` of the stationary map: p / (1 - (1 - p) e^{-2 gamma}).
-pub fn exact_second_moment(gamma: f64, p: f64) -> f64 {
-    p / (1.0 - (1.0 - p) * (-2.0 * gamma).exp())
+pub fn exact_second_moment(damping: f64, p: f64) -> f64 {
+    p / (1.0 - (1.0 - p) * (-2.0 * damping).exp())
 }
 
 /// `<v^4>` of the stationary map: 3 p / (1 - (1 - p) e^{-4 gamma}).
-pub fn exact_fourth_moment(gamma: f64, p: f64) -> f64 {
-    3.0 * p / (1.0 - (1.0 - p) * (-4.0 * gamma).exp())
+pub fn exact_fourth_moment(damping: f64, p: f64) -> f64 {
+    3.0 * p / (1.0 - (1.0 - p) * (-4.0 * damping).exp())
 }
 
 /// sigma = <v^2>^{1/2} of the stationary map.
-pub fn exact_sigma(gamma: f64, p: f64) -> f64 {
-    exact_second_moment(gamma, p).sqrt()
+pub fn exact_sigma(damping: f64, p: f64) -> f64 {
+    exact_second_moment(damping, p).sqrt()
 }
 
 /// `<v^4> / <v^2>^2` of the stationary map (3 at gamma = 0).
-pub fn exact_kurtosis(gamma: f64, p: f64) -> f64 {
-    let m2 = exact_second_moment(gamma, p);
-    exact_fourth_moment(gamma, p) / (m2 * m2)
+pub fn exact_kurtosis(damping: f64, p: f64) -> f64 {
+    let m2 = exact_second_moment(damping, p);
+    exact_fourth_moment(damping, p) / (m2 * m2)
 }
 
 /// Weights below this are dropped from the mixture sums (the brief's truncation, (1-p)^k < 1e-17).
@@ -46,12 +46,12 @@ const NORMAL_EDGE: f64 = 40.0;
 
 /// Exact stationary density f(v) = sum_k p (1 - p)^k e^{gamma k} phi(v e^{gamma k}).
 /// Infinite at v = 0 when (1 - p) e^{gamma} >= 1.
-pub fn exact_density(gamma: f64, p: f64, v: f64) -> f64 {
+pub fn exact_density(damping: f64, p: f64, v: f64) -> f64 {
     let phi = |x: f64| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt();
-    if gamma == 0.0 {
+    if damping == 0.0 {
         return phi(v);
     }
-    let q = (1.0 - p) * gamma.exp();
+    let q = (1.0 - p) * damping.exp();
     if v == 0.0 {
         return if q < 1.0 {
             p * phi(0.0) / (1.0 - q)
@@ -61,8 +61,8 @@ pub fn exact_density(gamma: f64, p: f64, v: f64) -> f64 {
     }
     let mut sum = 0.0;
     let mut w = p; // p (1 - p)^k
-    let mut s = 1.0; // e^{gamma k}
-    let growth = gamma.exp();
+    let mut s = 1.0; // e^{damping k}
+    let growth = damping.exp();
     loop {
         let x = v.abs() * s;
         if x > NORMAL_EDGE {
@@ -83,8 +83,8 @@ pub fn exact_density(gamma: f64, p: f64, v: f64) -> f64 {
 }
 
 /// Exact P(lo <= v < hi) for the stationary map.
-pub fn exact_bin_probability(gamma: f64, p: f64, lo: f64, hi: f64) -> f64 {
-    let probs = exact_bin_probabilities(gamma, p, &[lo, hi]);
+pub fn exact_bin_probability(damping: f64, p: f64, lo: f64, hi: f64) -> f64 {
+    let probs = exact_bin_probabilities(damping, p, &[lo, hi]);
     probs.bins[0]
 }
 
@@ -125,7 +125,7 @@ fn normal_interval(lo: f64, hi: f64) -> f64 {
 /// Exact bin probabilities: sum_k p (1-p)^k [Phi(hi e^{gamma k}) - Phi(lo e^{gamma k})], truncated
 /// once (1 - p)^k < 1e-17, or earlier once every scaled edge is beyond +-40 (or zero), when the
 /// brackets no longer change and the remaining weight (1 - p)^k is added in one go.
-pub fn exact_bin_probabilities(gamma: f64, p: f64, edges: &[f64]) -> BinProbabilities {
+pub fn exact_bin_probabilities(damping: f64, p: f64, edges: &[f64]) -> BinProbabilities {
     // Pad with the infinite edges so that the tails are bins too.
     let mut e = Vec::with_capacity(edges.len() + 2);
     e.push(f64::NEG_INFINITY);
@@ -134,10 +134,10 @@ pub fn exact_bin_probabilities(gamma: f64, p: f64, edges: &[f64]) -> BinProbabil
     let n = e.len() - 1;
     let mut prob = vec![0.0; n];
     let mut remaining = 1.0; // (1 - p)^k
-    let mut s = 1.0; // e^{gamma k}
-    let growth = gamma.exp();
+    let mut s = 1.0; // e^{damping k}
+    let growth = damping.exp();
     loop {
-        let settled = gamma == 0.0
+        let settled = damping == 0.0
             || e.iter()
                 .all(|&x| x == 0.0 || x.is_infinite() || (x * s).abs() > NORMAL_EDGE);
         // Once settled, the brackets are the same for every later k: add all remaining weight.
@@ -169,8 +169,8 @@ pub fn exact_bin_probabilities(gamma: f64, p: f64, edges: &[f64]) -> BinProbabil
 /// The histogram axis a map run uses: bins of width 0.1 sigma_exact, one centred on zero, over
 /// |v| < 12.05 sigma_exact. Aligned with the measurement's c-bins (width 0.1, centred), so that
 /// rescaling by the sample sigma hardly splits bins; the fast filler supports it.
-pub fn map_axis(gamma: f64, p: f64) -> Axis {
-    let w = 0.1 * exact_sigma(gamma, p);
+pub fn map_axis(damping: f64, p: f64) -> Axis {
+    let w = 0.1 * exact_sigma(damping, p);
     Axis::Uniform {
         lo: -120.5 * w,
         hi: 120.5 * w,
@@ -209,13 +209,16 @@ mod tests {
 
     #[test]
     fn exact_probabilities_sum_to_one_and_match_moments() {
-        for gamma in [0.0, 0.005, 0.01, 0.05] {
+        for damping in [0.0, 0.005, 0.01, 0.05] {
             let p = 0.01;
             let axis = Axis::centred(0.002, 5_000).unwrap(); // |v| < 10.001, w = 2e-3
             let edges = axis.edges();
-            let ex = exact_bin_probabilities(gamma, p, &edges);
+            let ex = exact_bin_probabilities(damping, p, &edges);
             let total = ex.below + ex.above + ex.bins.iter().sum::<f64>();
-            assert!((total - 1.0).abs() < 1e-12, "gamma {gamma}: total {total}");
+            assert!(
+                (total - 1.0).abs() < 1e-12,
+                "damping {damping}: total {total}"
+            );
             // Moments from the bin sums (midpoint rule, + w^2/12 per bin for <v^2>).
             let (mut m2, mut m4) = (0.0, 0.0);
             for (i, &q) in ex.bins.iter().enumerate() {
@@ -223,20 +226,29 @@ mod tests {
                 m2 += q * (c * c + 0.002f64.powi(2) / 12.0);
                 m4 += q * c.powi(4);
             }
-            let (w2, w4) = (exact_second_moment(gamma, p), exact_fourth_moment(gamma, p));
-            assert!((m2 / w2 - 1.0).abs() < 1e-5, "gamma {gamma}: {m2} vs {w2}");
-            assert!((m4 / w4 - 1.0).abs() < 1e-4, "gamma {gamma}: {m4} vs {w4}");
+            let (w2, w4) = (
+                exact_second_moment(damping, p),
+                exact_fourth_moment(damping, p),
+            );
+            assert!(
+                (m2 / w2 - 1.0).abs() < 1e-5,
+                "damping {damping}: {m2} vs {w2}"
+            );
+            assert!(
+                (m4 / w4 - 1.0).abs() < 1e-4,
+                "damping {damping}: {m4} vs {w4}"
+            );
             // The density integrates to the bin probabilities (Simpson on one bin away from 0).
             let (lo, hi) = (0.7, 0.8);
             let nn = 200;
             let h = (hi - lo) / nn as f64;
-            let mut simpson = exact_density(gamma, p, lo) + exact_density(gamma, p, hi);
+            let mut simpson = exact_density(damping, p, lo) + exact_density(damping, p, hi);
             for k in 1..nn {
-                let f = exact_density(gamma, p, lo + k as f64 * h);
+                let f = exact_density(damping, p, lo + k as f64 * h);
                 simpson += if k % 2 == 1 { 4.0 * f } else { 2.0 * f };
             }
             simpson *= h / 3.0;
-            let direct = exact_bin_probability(gamma, p, lo, hi);
+            let direct = exact_bin_probability(damping, p, lo, hi);
             assert!(
                 (simpson / direct - 1.0).abs() < 1e-9,
                 "{simpson} vs {direct}"

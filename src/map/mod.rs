@@ -43,7 +43,7 @@ use simulate::{map_rng, simulate};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MapParams {
     /// Damping per iteration.
-    pub gamma: f64,
+    pub damping: f64,
     /// Kick probability per iteration.
     pub p: f64,
     /// Total iterations (shared among the blocks).
@@ -62,7 +62,7 @@ impl MapParams {
     /// default blocks, simulator and threads.
     pub fn of_scene(p: &Params) -> MapParams {
         MapParams {
-            gamma: p.damping,
+            damping: p.damping,
             p: p.kick_probability,
             iterations: p.iterations,
             seed: p.seed,
@@ -74,7 +74,7 @@ impl MapParams {
 impl Default for MapParams {
     fn default() -> MapParams {
         MapParams {
-            gamma: 0.01,
+            damping: 0.01,
             p: 0.01,
             iterations: 1_000_000_000,
             blocks: 20,
@@ -88,11 +88,11 @@ impl Default for MapParams {
 /// Run the map in `blocks` independent blocks (stream b of the seed for block b) on the
 /// [`map_axis`], reported like an MD measurement.
 pub fn run_map(params: &MapParams) -> Result<MeasurementResult, AnalysisError> {
-    exact::check(params.gamma, params.p)?;
+    exact::check(params.damping, params.p)?;
     if params.blocks == 0 {
         return Err(AnalysisError::InvalidParameter("map blocks = 0".into()));
     }
-    let axis = exact::map_axis(params.gamma, params.p);
+    let axis = exact::map_axis(params.damping, params.p);
     let nb = params.blocks as u64;
     let per = params.iterations / nb;
     let extra = params.iterations % nb;
@@ -102,7 +102,7 @@ pub fn run_map(params: &MapParams) -> Result<MeasurementResult, AnalysisError> {
         let mut rng = map_rng(params.seed, b);
         simulate(
             params.method,
-            params.gamma,
+            params.damping,
             params.p,
             n,
             &mut rng,
@@ -151,7 +151,7 @@ pub fn run_map(params: &MapParams) -> Result<MeasurementResult, AnalysisError> {
         phases: 0,
         block_length: per,
         map: Some(MapInfo {
-            gamma: params.gamma,
+            damping: params.damping,
             p: params.p,
             iterations: params.iterations,
             method: params.method,
@@ -173,12 +173,12 @@ pub fn summary_with(
 ) -> Result<MeasurementSummary, AnalysisError> {
     let mut s = result.summary_with(opts)?;
     s.exact = result.map.map(|m| {
-        let sigma = exact_sigma(m.gamma, m.p);
+        let sigma = exact_sigma(m.damping, m.p);
         let h = 0.5 * opts.c_bin * sigma;
         MapExact {
             sigma,
-            kurtosis: exact_kurtosis(m.gamma, m.p),
-            p0_sigma: exact_bin_probability(m.gamma, m.p, -h, h) / opts.c_bin,
+            kurtosis: exact_kurtosis(m.damping, m.p),
+            p0_sigma: exact_bin_probability(m.damping, m.p, -h, h) / opts.c_bin,
         }
     });
     Ok(s)

@@ -27,15 +27,15 @@ pub fn map_rng(seed: u64, stream: u64) -> SimRng {
 
 /// The reference simulator: one iteration at a time.
 pub fn simulate_plain(
-    gamma: f64,
+    damping: f64,
     p: f64,
     iterations: u64,
     rng: &mut SimRng,
     hist: &mut Histogram,
     moments: &mut Moments,
 ) -> Result<(), AnalysisError> {
-    check(gamma, p)?;
-    let r = (-gamma).exp();
+    check(damping, p)?;
+    let r = (-damping).exp();
     let mut v: f64 = rng.sample(StandardNormal);
     for _ in 0..iterations {
         hist.fill(v);
@@ -140,24 +140,24 @@ const MOMENT_BLOCK: u32 = 256;
 /// gives runs of exactly constant v. Axes other than a symmetric uniform one fall back to filling
 /// each value.
 pub fn simulate_fast(
-    gamma: f64,
+    damping: f64,
     p: f64,
     iterations: u64,
     rng: &mut SimRng,
     hist: &mut Histogram,
     moments: &mut Moments,
 ) -> Result<(), AnalysisError> {
-    check(gamma, p)?;
+    check(damping, p)?;
     let folded = Folded::new(&hist.axis);
-    let r = (-gamma).exp();
-    let inv_gamma = 1.0 / gamma;
+    let r = (-damping).exp();
+    let inv_damping = 1.0 / damping;
     // 1 / -ln(1 - p), the mean of the exponential variate that gives the run length (p = 1:
     // every iteration is a kick).
     let inv_rate = if p < 1.0 { -1.0 / (1.0 - p).ln() } else { 0.0 };
     let (d1, d2, d4) = (1.0 - r, 1.0 - r * r, 1.0 - r.powi(4));
     // exp(-gamma L) by run length L, the same values as computed one at a time (a run is longer
     // than the table with probability (1 - p)^RUN_TABLE, 1e-9 at the paper's p).
-    let decay_of = |l: u64| (-gamma * l as f64).exp();
+    let decay_of = |l: u64| (-damping * l as f64).exp();
     let decay: Vec<f64> = (0..=RUN_TABLE.min(iterations)).map(decay_of).collect();
     // The moments' sums over up to MOMENT_BLOCK runs, added to the compensated sums at once.
     let mut block = (0u64, 0.0f64, 0.0f64, 0.0f64);
@@ -165,8 +165,8 @@ pub fn simulate_fast(
     // ln E_j / gamma for the |v| edges.
     let lg: Vec<f64> = folded
         .as_ref()
-        .filter(|_| gamma > 0.0)
-        .map(|f| f.ln_edge.iter().map(|x| x * inv_gamma).collect())
+        .filter(|_| damping > 0.0)
+        .map(|f| f.ln_edge.iter().map(|x| x * inv_damping).collect())
         .unwrap_or_default();
     let mut left = iterations;
     while left > 0 {
@@ -183,7 +183,7 @@ pub fn simulate_fast(
         left -= l;
         // Moments: sum_{k<L} r^{jk} = (1 - r^{jL}) / (1 - r^j).
         let g2 = g * g;
-        let (s1, s2, s4) = if gamma == 0.0 {
+        let (s1, s2, s4) = if damping == 0.0 {
             (g * l as f64, g2 * l as f64, g2 * g2 * l as f64)
         } else {
             let x = decay
@@ -219,7 +219,7 @@ pub fn simulate_fast(
         let e = g.abs();
         let neg = g < 0.0;
         let top = f.bin_of(e);
-        if gamma == 0.0 {
+        if damping == 0.0 {
             if top == f.m {
                 if neg {
                     hist.underflow += l;
@@ -233,7 +233,7 @@ pub fn simulate_fast(
         }
         // In units of gamma: the run reaches |v| = E_j after t_j = (ln|g| - ln E_j) / gamma
         // iterations, so K(E_j) = floor(t_j) + 1 for t_j >= 0, capped at L.
-        let te = e.ln() * inv_gamma;
+        let te = e.ln() * inv_damping;
         let mut j = top;
         let mut prev = 0;
         if top == f.m {
@@ -303,7 +303,7 @@ fn fill_run<'a>(
 /// Simulate one block with the chosen method.
 pub fn simulate(
     method: MapMethod,
-    gamma: f64,
+    damping: f64,
     p: f64,
     iterations: u64,
     rng: &mut SimRng,
@@ -311,8 +311,8 @@ pub fn simulate(
     moments: &mut Moments,
 ) -> Result<(), AnalysisError> {
     match method {
-        MapMethod::Plain => simulate_plain(gamma, p, iterations, rng, hist, moments),
-        MapMethod::Fast => simulate_fast(gamma, p, iterations, rng, hist, moments),
+        MapMethod::Plain => simulate_plain(damping, p, iterations, rng, hist, moments),
+        MapMethod::Fast => simulate_fast(damping, p, iterations, rng, hist, moments),
     }
 }
 
@@ -348,9 +348,9 @@ mod tests {
         // Several seeds, so that kicks of both signs occur, and a narrow axis (|v| < 1), so
         // that runs starting beyond it (the under- and overflow) occur too.
         let (mut neg, mut pos, mut beyond) = (0, 0, 0);
-        for gamma in [0.003, 0.01, 0.2] {
+        for damping in [0.003, 0.01, 0.2] {
             let axes = [
-                map_axis(gamma, 0.01),
+                map_axis(damping, 0.01),
                 Axis::symmetric(0.05, 100).unwrap(),
                 Axis::centred(0.01, 100).unwrap(),
             ];
@@ -359,7 +359,7 @@ mod tests {
                     let mut fast = Histogram::new(axis);
                     let mut m = Moments::default();
                     let mut rng = seeded(seed);
-                    simulate_fast(gamma, 1e-12, 2_000, &mut rng, &mut fast, &mut m).unwrap();
+                    simulate_fast(damping, 1e-12, 2_000, &mut rng, &mut fast, &mut m).unwrap();
                     let mut rng = seeded(seed);
                     let g: f64 = rng.sample(StandardNormal);
                     let mut direct = Histogram::new(axis);
@@ -368,7 +368,7 @@ mod tests {
                     for _ in 0..2_000 {
                         direct.fill(v);
                         md.push(v);
-                        v *= (-gamma).exp();
+                        v *= (-damping).exp();
                     }
                     let diff: u64 = fast
                         .counts
@@ -377,7 +377,7 @@ mod tests {
                         .map(|(a, b)| a.abs_diff(*b))
                         .sum();
                     // Values landing exactly on an edge may be counted on either side.
-                    let case = format!("gamma {gamma}, seed {seed}, axis {axis:?}");
+                    let case = format!("damping {damping}, seed {seed}, axis {axis:?}");
                     assert!(diff <= 4, "{case}: {diff} counts differ");
                     let outside = |h: &Histogram| h.underflow + h.overflow;
                     assert!(outside(&fast).abs_diff(outside(&direct)) <= 1, "{case}");

@@ -36,7 +36,7 @@ impl Observer for Trace {
 
 /// Fig. 1 and Fig. 2 of one model into `name` and `fig2_name`.
 fn model_figures(
-    md: &SweepTable,
+    monolayer: &SweepTable,
     variant: &str,
     out: &Path,
     names: (&str, &str),
@@ -50,7 +50,7 @@ fn model_figures(
     };
     let mut fig1_sets = Vec::new();
     for mu in [0.075, 0.0] {
-        if let Some((_, Some(m))) = find(md, Some(variant), "mu_wall", mu) {
+        if let Some((_, Some(m))) = find(monolayer, Some(variant), "mu_wall", mu) {
             let (d, _) = distributions(m)?;
             fig1_sets.push(Series {
                 label: label_mu(mu),
@@ -76,7 +76,7 @@ fn model_figures(
     .map_err(fig)?;
     let mut fig2_sets = Vec::new();
     for (k, mu) in [0.0, 0.1, 0.2].into_iter().enumerate() {
-        if let Some((r, Some(m))) = find(md, Some(variant), "mu_wall", mu) {
+        if let Some((r, Some(m))) = find(monolayer, Some(variant), "mu_wall", mu) {
             let (_, f) = distributions(m)?;
             let a = r.fit.map_or(f64::NAN, |f| f.a);
             fig2_sets.push((
@@ -104,9 +104,9 @@ fn model_figures(
 /// Every figure into `out`, and the single ball's trace as CSV; `iterations` of the map model.
 pub(super) fn render_all(out: &Path, runs: &Runs, iterations: u64) -> Result<(), ReproduceError> {
     let fig = |e: String| ReproduceError::Plot(e);
-    model_figures(&runs.md.table, STATED, out, ("fig1", "fig2"))?;
+    model_figures(&runs.monolayer.table, STATED, out, ("fig1", "fig2"))?;
     model_figures(
-        &runs.md.table,
+        &runs.monolayer.table,
         BIZON,
         out,
         ("fig1_bizon1998", "fig2_bizon1998"),

@@ -78,7 +78,7 @@ pub struct ReproduceOutcome {
     pub wall_time_s: f64,
     pub interrupted: bool,
     /// The monolayer in both models (`variant` = "stated" or "bizon1998", and `mu_wall`).
-    pub md: SweepTable,
+    pub monolayer: SweepTable,
     pub ablation: SweepTable,
     pub map: SweepTable,
     pub checks: Vec<Check>,
@@ -209,11 +209,11 @@ fn write_results(
 ) -> Result<ReproduceOutcome, ReproduceError> {
     let out = &opts.out;
     let interrupted = runs.interrupted();
-    let mut checks = checks(&runs.md.table, &runs.map.table);
+    let mut checks = checks(&runs.monolayer.table, &runs.map.table);
     paper::note_tc_off(&mut checks, &runs.ablation.table, n.ablation_measured);
     let mut all = SweepTable {
         rows: runs
-            .md
+            .monolayer
             .table
             .rows
             .iter()
@@ -227,7 +227,7 @@ fn write_results(
     all.results = vec![None; all.rows.len()];
     write(&out.join("results.csv"), &all.to_csv())?;
     let wall = started.elapsed().as_secs_f64();
-    let listed: Vec<serde_json::Value> = runs::rows_with_switches(&runs.md)
+    let listed: Vec<serde_json::Value> = runs::rows_with_switches(&runs.monolayer)
         .into_iter()
         .chain(runs::rows_with_switches(&runs.map))
         .collect();
@@ -248,8 +248,8 @@ fn write_results(
         &out.join("results.json"),
         &(serde_json::to_string_pretty(&results).unwrap_or_default() + "\n"),
     )?;
-    let table_md = checks_markdown(&checks);
-    let report = report::report_md(&report::Report {
+    let table_markdown = checks_markdown(&checks);
+    let report = report::report_markdown(&report::Report {
         opts,
         measured: n.measured,
         ablation_measured: n.ablation_measured,
@@ -257,7 +257,7 @@ fn write_results(
         warmup: n.warmup,
         wall,
         interrupted,
-        table_md: &table_md,
+        table_markdown: &table_markdown,
         checks: &checks,
         all: &all,
         ablation: &runs.ablation.table,
@@ -268,10 +268,10 @@ fn write_results(
     Ok(ReproduceOutcome {
         wall_time_s: wall,
         interrupted,
-        md: runs.md.table,
+        monolayer: runs.monolayer.table,
         ablation: runs.ablation.table,
         map: runs.map.table,
         checks,
-        report_table: table_md,
+        report_table: table_markdown,
     })
 }

@@ -126,7 +126,7 @@ type Line = (String, String, String);
 /// The paper's statements about its simulations, as (quantity, paper, how to read one model's
 /// rows), in the report's order.
 #[allow(clippy::type_complexity)]
-pub(super) fn md_statements() -> Vec<(
+pub(super) fn monolayer_statements() -> Vec<(
     String,
     String,
     Box<dyn Fn(&SweepTable, &str) -> Option<Line>>,
@@ -290,11 +290,11 @@ pub(super) fn md_statements() -> Vec<(
 }
 
 /// The paper's statements for both models (MD) and for the map model.
-pub(super) fn checks(md: &SweepTable, map: &SweepTable) -> Vec<Check> {
+pub(super) fn checks(monolayer: &SweepTable, map: &SweepTable) -> Vec<Check> {
     let mut out = Vec::new();
-    for (quantity, paper, line) in md_statements() {
-        let stated = line(md, STATED);
-        let bizon = line(md, BIZON);
+    for (quantity, paper, line) in monolayer_statements() {
+        let stated = line(monolayer, STATED);
+        let bizon = line(monolayer, BIZON);
         let Some(note) = stated.as_ref().or(bizon.as_ref()).map(|l| l.2.clone()) else {
             continue;
         };

@@ -20,7 +20,7 @@ pub(super) struct Report<'a> {
     pub warmup: u64,
     pub wall: f64,
     pub interrupted: bool,
-    pub table_md: &'a str,
+    pub table_markdown: &'a str,
     pub checks: &'a [Check],
     pub all: &'a SweepTable,
     pub ablation: &'a SweepTable,
@@ -99,7 +99,7 @@ fn ablation_findings(t: &SweepTable) -> String {
     s
 }
 
-pub(super) fn report_md(r: &Report<'_>) -> String {
+pub(super) fn report_markdown(r: &Report<'_>) -> String {
     use crate::engine::CollisionKind as K;
     let mut s = String::new();
     let _ = writeln!(
@@ -147,8 +147,8 @@ pub(super) fn report_md(r: &Report<'_>) -> String {
         }
     );
     let _ = writeln!(s, "## The paper's statements beside both models\n");
-    let _ = writeln!(s, "Error bars: block jackknife over 20 blocks per run (see `analysis::measure`). A number agrees when |ours − paper| ≤ t + 2σ, σ our error bar, t the tolerance of the paper's rounded numbers given in the last column (docs/physics.md §6). Nothing was tuned to match: every behaviour of the bizon1998 model comes from reading the code.\n");
-    s.push_str(r.table_md);
+    let _ = writeln!(s, "Error bars: block jackknife over 20 blocks per run (see `analysis::measure`). A number agrees when |ours − paper| ≤ t + 2σ, σ our error bar, t the tolerance of the paper's rounded numbers given in the last column (docs/physics.monolayer §6). Nothing was tuned to match: every behaviour of the bizon1998 model comes from reading the code.\n");
+    s.push_str(r.table_markdown);
     let _ = writeln!(s);
     for c in r.checks {
         let stated = c.agrees.contains("**no**");

@@ -141,7 +141,7 @@ pub(super) fn rows_with_switches(out: &SweepOutcome) -> Vec<serde_json::Value> {
 
 /// Everything a reproduction runs.
 pub(super) struct Runs {
-    pub md: SweepOutcome,
+    pub monolayer: SweepOutcome,
     pub ablation: SweepOutcome,
     pub map: SweepOutcome,
     /// The single ball: its collisions, its initial v_x (m/s) and its summary.
@@ -154,7 +154,7 @@ pub(super) struct Runs {
 
 impl Runs {
     pub fn interrupted(&self) -> bool {
-        self.md.interrupted
+        self.monolayer.interrupted
             || self.ablation.interrupted
             || self.map.interrupted
             || self.single.interrupted
@@ -188,15 +188,19 @@ pub(super) fn run_all(
 ) -> Result<Runs, ReproduceError> {
     let out = &opts.out;
     let mut costs = Vec::new();
-    let md_spec = spec(
+    let monolayer_spec = spec(
         "monolayer",
         model_variants(),
         "mu_wall",
         &super::paper::MU_WALLS,
         Some(n.warmup + n.measured),
     );
-    let md = sweep_into(&md_spec, &out.join("md"), opts, progress)?;
-    costs.push(("monolayer, both models", md.wall_time_s, md.records.len()));
+    let monolayer = sweep_into(&monolayer_spec, &out.join("md"), opts, progress)?;
+    costs.push((
+        "monolayer, both models",
+        monolayer.wall_time_s,
+        monolayer.records.len(),
+    ));
     let ab_spec = spec(
         "monolayer",
         ablation_variants(),
@@ -240,7 +244,7 @@ pub(super) fn run_all(
     }
     costs.push(("single ball", single_started.elapsed().as_secs_f64(), 1));
     Ok(Runs {
-        md,
+        monolayer,
         ablation,
         map,
         trace,

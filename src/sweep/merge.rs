@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::dir::{prepare_dir, read_dir, run_file, write_file, write_tables};
-use super::plan::SweepSpec;
+use super::spec::SweepSpec;
 use super::table::{table, Manifest, RunRecord, SweepTable};
 use super::{io_err, SweepError, FORMAT_VERSION};
 

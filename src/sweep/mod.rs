@@ -25,7 +25,7 @@
 
 pub mod dir;
 pub mod merge;
-pub mod plan;
+pub mod spec;
 pub mod pool;
 pub mod table;
 
@@ -36,7 +36,7 @@ use crate::config::ConfigError;
 
 pub use dir::{prepare_dir, read_dir, write_tables, SweepDir};
 pub use merge::{merge_dirs, merge_into, MergeOutcome};
-pub use plan::{parse_seeds, plan, PlannedRun, Shard, SweepSpec, Variant, Vary};
+pub use spec::{parse_seeds, plan, PlannedRun, Shard, SweepSpec, Variant, Vary};
 pub use pool::{default_jobs, execute_run, run_sweep, ExecOptions, Progress, SweepOutcome};
 pub use table::{table, Manifest, RunRecord, SweepRow, SweepTable};
 

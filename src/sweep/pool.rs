@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use super::dir::{run_file, write_file, write_tables};
-use super::plan::{plan, PlannedRun, Shard, SweepSpec};
+use super::spec::{plan, PlannedRun, Shard, SweepSpec};
 use super::table::{table, Manifest, RunRecord, SweepTable};
 use super::{io_err, SweepError, FORMAT_VERSION};
 use crate::analysis::MeasureOptions;

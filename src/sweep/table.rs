@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 
-use super::plan::{Shard, SweepSpec};
+use super::spec::{Shard, SweepSpec};
 use super::VARIANT_KEY;
 use crate::analysis::{FitSummary, MeasurementResult, PhaseVariation};
 use crate::run::Summary;
