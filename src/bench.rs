@@ -296,87 +296,104 @@ fn mark_frontier(rows: &mut [BenchRow]) {
     }
 }
 
-/// Run the benchmark table. `quick` shortens every run (for smoke tests).
+/// Run the benchmark table. `quick` shortens every run (for smoke tests). `progress` sees
+/// every run as it ends.
 pub fn bench(
     quick: bool,
     mut progress: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, BenchError> {
     let scale = if quick { 0.1 } else { 1.0 };
-    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-    let mut rows = Vec::new();
-    let mut push = |r: BenchRow, rows: &mut Vec<BenchRow>| {
-        progress(&r);
-        rows.push(r);
-    };
-    // 2000 cycles.
-    let mono = 40.0 * scale;
     // One untimed run first: the first run in a process was 10-20 % slower than the same run
     // after it (page faults, caches, clock ramp-up), which made the first row look worse.
     md_row("warm-up", "monolayer", &[], 4.0 * scale, 0.0, false)?;
+    let mut rows = knob_rows(quick, scale, &mut progress)?;
+    rows.extend(scene_rows(scale, &mut progress)?);
+    rows.extend(scaling_rows(quick, scale, &mut progress)?);
+    let map = map_row(quick)?;
+    progress(&map);
+    rows.push(map);
+    rows.extend(bench_at_scale(quick, &mut progress)?);
+    Ok(rows)
+}
+
+fn strings(v: &[&str]) -> Vec<String> {
+    v.iter().map(|x| x.to_string()).collect()
+}
+
+/// The monolayer for 2000 cycles with one accuracy or speed knob changed each, marked on the
+/// speed-against-error frontier. The knobs take turns over rounds, and each row is its median
+/// run: the speed of these shared machines drifts by 20-30 % within a minute, which with one run
+/// each made a row's rate depend on when it ran (the first rows of a run were the slowest).
+/// Each round starts one knob further on, so that no knob always runs first or after the same
+/// one.
+fn knob_rows(
+    quick: bool,
+    scale: f64,
+    progress: &mut impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>, BenchError> {
+    let mono = 40.0 * scale;
     let knobs = [
-        ("monolayer", s(&[])),
-        ("monolayer", s(&["plate_root_tol=1e-10"])),
-        ("monolayer", s(&["plate_root_tol=1e-7"])),
-        ("monolayer", s(&["tc=1e-3"])),
-        ("monolayer", s(&["tc=1e-4"])),
-        ("monolayer", s(&["position_correction=false"])),
-        ("monolayer", s(&["cell_factor=1.5"])),
-        ("monolayer", s(&["plate_prefilter=false"])),
-        (
-            "monolayer",
-            s(&["plate_band_entry=false", "plate_prefilter=false"]),
-        ),
+        strings(&[]),
+        strings(&["plate_root_tol=1e-10"]),
+        strings(&["plate_root_tol=1e-7"]),
+        strings(&["tc=1e-3"]),
+        strings(&["tc=1e-4"]),
+        strings(&["position_correction=false"]),
+        strings(&["cell_factor=1.5"]),
+        strings(&["plate_prefilter=false"]),
+        strings(&["plate_band_entry=false", "plate_prefilter=false"]),
     ];
-    // The knobs take turns over rounds, and each row is its median run: the speed of these
-    // shared machines drifts by 20-30 % within a minute, which with one run each made a row's
-    // rate depend on when it ran (the first rows of a run were the slowest). Each round starts
-    // one knob further on, so that no knob always runs first or after the same one.
     let knob_rounds = if quick { 1 } else { KNOB_ROUNDS };
     let mut knob_runs: Vec<Vec<BenchRow>> = vec![Vec::new(); knobs.len()];
     for round in 0..knob_rounds {
         for k in (0..knobs.len()).map(|k| (k + round) % knobs.len()) {
-            let (case, sets) = &knobs[k];
-            push(
-                md_row(case, "monolayer", sets, mono, 0.0, true)?,
-                &mut knob_runs[k],
-            );
+            let r = md_row("monolayer", "monolayer", &knobs[k], mono, 0.0, true)?;
+            progress(&r);
+            knob_runs[k].push(r);
         }
     }
-    rows.extend(knob_runs.iter().map(|runs| median_run(runs)));
+    let mut rows: Vec<BenchRow> = knob_runs.iter().map(|runs| median_run(runs)).collect();
     mark_frontier(&mut rows);
-    push(
-        md_row("single", "single", &[], 20.0 * scale, 0.0, false)?,
-        &mut rows,
-    );
-    push(
-        md_row(
-            "plate",
-            "plate",
-            &s(&["gamma=2.5"]),
-            20.0 * scale,
-            0.0,
-            false,
-        )?,
-        &mut rows,
-    );
-    push(
-        md_row(
-            "cooling",
-            "cooling",
-            &s(&["n=10000"]),
-            2.0 * scale,
-            0.0,
-            false,
-        )?,
-        &mut rows,
-    );
+    Ok(rows)
+}
+
+/// The other scenes, one run each, and the cost of recording the monolayer.
+fn scene_rows(
+    scale: f64,
+    progress: &mut impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>, BenchError> {
+    let mut rows = Vec::new();
+    let mut push = |r: BenchRow| {
+        progress(&r);
+        rows.push(r);
+    };
+    push(md_row("single", "single", &[], 20.0 * scale, 0.0, false)?);
+    let plate = strings(&["gamma=2.5"]);
+    push(md_row("plate", "plate", &plate, 20.0 * scale, 0.0, false)?);
+    let cooling = strings(&["n=10000"]);
+    push(md_row(
+        "cooling",
+        "cooling",
+        &cooling,
+        2.0 * scale,
+        0.0,
+        false,
+    )?);
     // The monolayer's default run length (1000 cycles): start-up and closing the file are a
     // fixed cost that a shorter run would overweight.
-    push(recording_row(20.0 * scale.sqrt(), 5)?, &mut rows);
-    // Scaling: same density and drive, wider box; about 2e6 collisions (1e6 for N = 6e4) after
-    // a warm-up of 25 cycles from the starting lattice, timed the same way at every N. The sizes
-    // take turns over three rounds, and each ratio is the median of the ratios within a round:
-    // one pair of runs swung by 30 % with the load of a shared machine.
+    push(recording_row(20.0 * scale.sqrt(), 5)?);
+    Ok(rows)
+}
+
+/// Scaling of the monolayer: same density and drive, wider box; about 2e6 collisions (1e6 for
+/// N = 6e4) after a warm-up of 25 cycles from the starting lattice, timed the same way at every
+/// N. The sizes take turns over three rounds, and each ratio is the median of the ratios within
+/// a round: one pair of runs swung by 30 % with the load of a shared machine.
+fn scaling_rows(
+    quick: bool,
+    scale: f64,
+    progress: &mut impl FnMut(&BenchRow),
+) -> Result<Vec<BenchRow>, BenchError> {
     let warmup = 0.5 * scale;
     let sizes = [130usize, 1300, 10_000, 60_000];
     let rounds = if quick { 1 } else { SCALING_ROUNDS };
@@ -388,27 +405,31 @@ pub fn bench(
             let target = if n == 60_000 { 1e6 } else { 2e6 };
             // The monolayer makes ~195 collisions per ball per simulated second.
             let measure_s = (target * scale / (195.0 * n as f64)).max(0.04);
+            let r = md_row(
+                &format!("monolayer N={n}"),
+                "monolayer",
+                &sets,
+                warmup + measure_s,
+                warmup,
+                false,
+            )?;
             // Each run is reported as it ends (the rounds take about 40 s).
-            push(
-                md_row(
-                    &format!("monolayer N={n}"),
-                    "monolayer",
-                    &sets,
-                    warmup + measure_s,
-                    warmup,
-                    false,
-                )?,
-                &mut runs[k],
-            );
+            progress(&r);
+            runs[k].push(r);
         }
     }
-    for k in 0..sizes.len() {
-        let ratios = (0..rounds)
-            .map(|r| runs[0][r].collisions_per_s / runs[k][r].collisions_per_s)
-            .collect();
-        rows.push(median_row(&runs[k], median(ratios)));
-    }
-    // The map model.
+    Ok((0..sizes.len())
+        .map(|k| {
+            let ratios = (0..rounds)
+                .map(|r| runs[0][r].collisions_per_s / runs[k][r].collisions_per_s)
+                .collect();
+            median_row(&runs[k], median(ratios))
+        })
+        .collect())
+}
+
+/// The map model on all cores, with the error bars a minute buys.
+fn map_row(quick: bool) -> Result<BenchRow, BenchError> {
     let iterations = if quick { 100_000_000 } else { 1_000_000_000 };
     let started = Instant::now();
     let r = run_map(&MapParams {
@@ -419,28 +440,23 @@ pub fn bench(
     let wall = started.elapsed().as_secs_f64();
     let m = crate::map::summary(&r).map_err(|e| BenchError::Run(e.to_string()))?;
     let per_min = (wall / 60.0).sqrt();
-    push(
-        BenchRow {
-            case: "map".into(),
-            settings: format!("iterations={iterations} (all cores)"),
-            collisions: iterations,
-            wall_s: wall,
-            collisions_per_s: iterations as f64 / wall,
-            sim_s_per_wall_s: f64::NAN,
-            ledger_rel_error: f64::NAN,
-            min_gap_d: f64::NAN,
-            plate_residual_d: f64::NAN,
-            frontier: None,
-            cost_ratio: None,
-            sigma_x_rel_err_per_min: m.sigma_x_err.map(|e| e / m.sigma_x * per_min),
-            alpha_local_err_per_min: m.alpha_local_err.map(|e| e * per_min),
-            rounds: 1,
-            peak_rss_mb: None,
-        },
-        &mut rows,
-    );
-    rows.extend(bench_at_scale(quick, &mut progress)?);
-    Ok(rows)
+    Ok(BenchRow {
+        case: "map".into(),
+        settings: format!("iterations={iterations} (all cores)"),
+        collisions: iterations,
+        wall_s: wall,
+        collisions_per_s: iterations as f64 / wall,
+        sim_s_per_wall_s: f64::NAN,
+        ledger_rel_error: f64::NAN,
+        min_gap_d: f64::NAN,
+        plate_residual_d: f64::NAN,
+        frontier: None,
+        cost_ratio: None,
+        sigma_x_rel_err_per_min: m.sigma_x_err.map(|e| e / m.sigma_x * per_min),
+        alpha_local_err_per_min: m.alpha_local_err.map(|e| e * per_min),
+        rounds: 1,
+        peak_rss_mb: None,
+    })
 }
 
 /// The dense 3D rows: the 1998 layer (panel h, the same depth, boxes scaled with N) at

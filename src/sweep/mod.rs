@@ -25,8 +25,8 @@
 
 pub mod dir;
 pub mod merge;
-pub mod spec;
 pub mod pool;
+pub mod spec;
 pub mod table;
 
 use std::path::Path;
@@ -36,8 +36,8 @@ use crate::config::ConfigError;
 
 pub use dir::{prepare_dir, read_dir, write_tables, SweepDir};
 pub use merge::{merge_dirs, merge_into, MergeOutcome};
-pub use spec::{parse_seeds, plan, PlannedRun, Shard, SweepSpec, Variant, Vary};
 pub use pool::{default_jobs, execute_run, run_sweep, ExecOptions, Progress, SweepOutcome};
+pub use spec::{parse_seeds, plan, PlannedRun, Shard, SweepSpec, Variant, Vary};
 pub use table::{table, Manifest, RunRecord, SweepRow, SweepTable};
 
 /// The table column naming a run's [`Variant`].
