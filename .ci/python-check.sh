@@ -2,9 +2,9 @@
 # The Python example against a fresh recording: .ci/python-check.sh PATH/TO/sidewall
 #
 # Makes (or reuses) a venv at $HOME/.cache/sidewall-venv with examples/requirements.txt
-# (reinstalled only when that file changes: its hash is kept in the venv), records a
-# 300-cycle monolayer run into a temporary directory and runs
-# examples/analyze_recording.py --check on it, then checks a reduced layer's trajectory export
+# (reinstalled only when that file changes: its hash is kept in the venv), records a 20-cycle
+# and a 300-cycle monolayer run into a temporary directory and runs
+# examples/analyze_recording.py --check on each, then checks a reduced layer's trajectory export
 # with examples/check_trajectory.py. Exits non-zero on any failure.
 set -euo pipefail
 
@@ -43,9 +43,14 @@ fi
 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-"$bin" run monolayer --cycles 300 --quiet --force --out "$tmp/mono.rrd" --summary "$tmp/mono.json"
-MPLBACKEND=Agg "$venv/bin/python" examples/analyze_recording.py \
-  "$tmp/mono.rrd" "$tmp/mono.json" --plot "$tmp/mono.png" --check
+# A run shorter than the warm-up (no measurement: the script says so and checks the counts) and
+# one with a measurement.
+for cycles in 20 300; do
+  "$bin" run monolayer --cycles "$cycles" --quiet --force --out "$tmp/mono$cycles.rrd" \
+    --summary "$tmp/mono$cycles.json"
+  MPLBACKEND=Agg "$venv/bin/python" examples/analyze_recording.py \
+    "$tmp/mono$cycles.rrd" "$tmp/mono$cycles.json" --plot "$tmp/mono$cycles.png" --check
+done
 # The benchmark's trajectory export of a reduced layer, read with numpy (allow_pickle=False) and
 # its pattern metrics recomputed independently.
 "$bin" run layer --set n=1000 --set box_width=12.91 --cycles 6 --no-record --quiet --force \
