@@ -78,6 +78,17 @@ impl BandHistogram {
         }
     }
 
+    /// Samples so far.
+    pub fn samples(&self) -> u64 {
+        self.n
+    }
+
+    /// σ = sqrt(<v²>) over the samples so far (None before the first, or if all are zero).
+    pub fn sigma(&self) -> Option<f64> {
+        let s = (self.sum_sq / self.n as f64).sqrt();
+        (self.n > 0 && s > 0.0 && s.is_finite()).then_some(s)
+    }
+
     /// Samples in cells below `cell` (exclusive).
     fn below_cell(&self, cell: usize) -> u64 {
         let mut i = cell.min(self.tree.len() - 1);

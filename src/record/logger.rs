@@ -27,6 +27,7 @@ use super::{
 };
 use super::{SpareSenders, Summary, HISTOGRAM_INTERVAL_S, SPIN_EVERY};
 use crate::analysis::Band;
+use crate::config::BandReference;
 use crate::engine::{CollisionKind, CollisionRecord, Container, WallId, World};
 use crate::scene::{SceneKind, Setup};
 
@@ -39,14 +40,19 @@ const FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Colours of the collision kinds, indexed by [`CollisionKind::index`].
 /// Okabe-Ito colours, which stay apart on the viewer's dark background (and for colour-blind
-/// eyes): yellow, sky blue, bluish green, vermillion, reddish purple.
+/// eyes), none repeated: yellow, sky blue, vermillion (the end walls, whose count in the
+/// cooling box follows the sidewalls' closely), bluish green, reddish purple.
 const KIND_COLORS: [Rgba32; 5] = [
     Rgba32::from_rgb(240, 228, 66),
     Rgba32::from_rgb(86, 180, 233),
-    Rgba32::from_rgb(0, 158, 115),
     Rgba32::from_rgb(213, 94, 0),
+    Rgba32::from_rgb(0, 158, 115),
     Rgba32::from_rgb(204, 121, 167),
 ];
+
+/// The histograms' bars (Okabe-Ito blue) and their Gaussian reference (orange).
+const HIST_COLOR: Rgba32 = Rgba32::from_rgb(0, 114, 178);
+const GAUSS_COLOR: Rgba32 = Rgba32::from_rgb(230, 159, 0);
 
 /// The viewer URL for `--connect`: empty for the default, a bare `host:port`, or a full URL.
 pub(crate) fn connect_url(addr: &str) -> String {
@@ -109,7 +115,7 @@ fn open_stream(
     scene: &str,
     name: String,
     kind: SceneKind,
-    (world, length, ball): (&World, f64, [f64; 3]),
+    (world, length, ball): (&World, f64, super::blueprint::FirstBall),
     sinks: Vec<Box<dyn LogSink>>,
 ) -> Result<RecordingStream, RecordError> {
     let rec = RecordingStreamBuilder::new(super::blueprint::application_id(scene))
@@ -121,7 +127,7 @@ fn open_stream(
         kind,
         world,
         length,
-        ball,
+        &ball,
         super::blueprint::application_id(scene),
     )
     .map_err(RecordError::Start)?;
@@ -239,6 +245,11 @@ struct Logger {
     container: Container,
     /// The measurement band (reduced heights), for the live histograms.
     band: Band,
+    /// What the live histograms sample: the band, or every ball (the cooling box, which has no
+    /// gravity and so no band).
+    whole_box: bool,
+    /// The first cycle the histograms count: the measurement's (after its warm-up).
+    warmup: u64,
     /// Speed colours: the colour of speed / v_ref in [0, 1] at `SPEED_COLOURS` steps.
     colours: Vec<u32>,
     vx: BandHistogram,
@@ -317,6 +328,8 @@ impl Logger {
             period: setup.world.period,
             container: *c,
             band: Band::of_params(&setup.params, c.width),
+            whole_box: setup.kind == SceneKind::Cooling,
+            warmup: setup.params.warmup_cycles,
             colours: (0..SPEED_COLOURS)
                 .map(|k| speed_color(k as f32 / (SPEED_COLOURS - 1) as f32).0 .0)
                 .collect(),
@@ -503,12 +516,46 @@ impl Logger {
         let centres: Vec<f64> = (0..HIST_BINS)
             .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
             .collect();
-        for path in [paths::HIST_VX, paths::HIST_VZ] {
+        let gaussian: Vec<f64> = centres
+            .iter()
+            .map(|x| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt())
+            .collect();
+        for (path, gauss) in [
+            (paths::HIST_VX, paths::HIST_VX_GAUSS),
+            (paths::HIST_VZ, paths::HIST_VZ_GAUSS),
+        ] {
             rr(rec.log_static(
                 path,
                 &BarChart::update_fields()
                     .with_abscissa(centres.clone())
-                    .with_widths(std::iter::repeat_n(HIST_WIDTH as f32, HIST_BINS)),
+                    .with_widths(std::iter::repeat_n(HIST_WIDTH as f32, HIST_BINS))
+                    .with_color(HIST_COLOR),
+            ))?;
+            // Thin stems at the bar centres, drawn over the bars: the reference curve.
+            rr(rec.log_static(
+                gauss,
+                &BarChart::new(gaussian.clone())
+                    .with_abscissa(centres.clone())
+                    .with_widths(std::iter::repeat_n((0.25 * HIST_WIDTH) as f32, HIST_BINS))
+                    .with_color(GAUSS_COLOR),
+            ))?;
+        }
+        if !self.whole_box && !self.single {
+            // The measurement band across the box (moving with the plate when measured from it).
+            let [w, g, _] = self.size;
+            let (lo, hi) = (
+                (self.band.lo * self.length) as f32,
+                (self.band.hi * self.length) as f32,
+            );
+            rr(rec.log_static(
+                paths::BAND,
+                &Boxes3D::from_centers_and_half_sizes(
+                    [[w / 2.0, g / 2.0, 0.5 * (lo + hi)]],
+                    [[w / 2.0, g / 2.0, 0.5 * (hi - lo)]],
+                )
+                .with_fill_mode(FillMode::Solid)
+                .with_colors([Color::from_unmultiplied_rgba(230, 159, 0, 70)])
+                .with_labels(["measurement band"]),
             ))?;
         }
         for k in CollisionKind::ALL {
@@ -675,6 +722,23 @@ impl Logger {
         ))?;
         let c = self.container;
         let z_box: Vec<f64> = f.heads.iter().map(|h| c.z_box(c.omega * h.tau)).collect();
+        if !self.whole_box && !self.single && self.band.reference == BandReference::Plate {
+            let [w, g, _] = self.size;
+            let mid = 0.5 * (self.band.lo + self.band.hi);
+            let centres = z_box
+                .iter()
+                .flat_map(|&z| [w / 2.0, g / 2.0, ((z + mid) * len) as f32])
+                .collect();
+            rr(rec.send_columns(
+                paths::BAND,
+                times.clone(),
+                [rr(SerializedComponentBatch::new(
+                    vec3_array(centres),
+                    Boxes3D::descriptor_centers(),
+                )
+                .column_of_unit_batches())?],
+            ))?;
+        }
         let centres = z_box
             .iter()
             .flat_map(|&z| self.container_centre((z * len) as f32))
@@ -738,10 +802,13 @@ impl Logger {
             return Ok(());
         }
         for (i, (head, z)) in f.heads.iter().zip(z_box).enumerate() {
-            for s in &f.states[i * n..(i + 1) * n] {
-                if self.band.contains(s.r.z, z) {
-                    self.vx.push(s.v.x * vel);
-                    self.vz.push(s.v.z * vel);
+            // As the measurement: nothing of the warm-up.
+            if head.cycle >= self.warmup {
+                for s in &f.states[i * n..(i + 1) * n] {
+                    if self.whole_box || self.band.contains(s.r.z, z) {
+                        self.vx.push(s.v.x * vel);
+                        self.vz.push(s.v.z * vel);
+                    }
                 }
             }
             self.frames_logged += 1;
@@ -835,14 +902,46 @@ impl Logger {
         Ok(())
     }
 
-    /// Log the densities of v_x/σ_x and v_z/σ_z at `t_s`, σ² = <v²> over all samples so far.
+    /// Log the densities of v_x/σ_x and v_z/σ_z at `t_s`, σ² = <v²> over all samples so far,
+    /// and what they count.
     fn histograms(&self, t_s: f64) -> LogResult {
         let rec = self.rec()?;
         rec.set_duration_secs(TIMELINE, t_s);
         for (path, samples) in [(paths::HIST_VX, &self.vx), (paths::HIST_VZ, &self.vz)] {
             rr(rec.log(path, &BarChart::new(samples.density())))?;
         }
+        rr(rec.log(
+            paths::HIST_STATS,
+            &TextDocument::from_markdown(self.histogram_text()),
+        ))?;
         Ok(())
+    }
+
+    /// What the live histograms hold so far: region, cycles, samples and σ.
+    fn histogram_text(&self) -> String {
+        let region = if self.whole_box {
+            "every ball in the box".to_string()
+        } else {
+            format!("the balls with {} d ≤ z < {} d", self.band.lo, self.band.hi)
+        };
+        let cycles = if self.warmup == 0 {
+            "every frame from the start".to_string()
+        } else {
+            format!(
+                "every frame from cycle {} on (the warm-up excluded)",
+                self.warmup
+            )
+        };
+        let stat = |c: &str, h: &BandHistogram| match h.sigma() {
+            Some(s) => format!("v_{c}: {} samples, σ_{c} = {s:.4e} m/s", h.samples()),
+            None => format!("v_{c}: no samples yet"),
+        };
+        format!(
+            "**Live** histograms of {region}, {cycles}: {}; {}. Bars 0.1 σ wide; orange stems: \
+             the Gaussian exp(-x²/2)/√(2π). The summary's measurement samples only its phases.",
+            stat("x", &self.vx),
+            stat("z", &self.vz),
+        )
     }
 
     fn events(&mut self, ev: &[CollisionRecord]) -> LogResult {

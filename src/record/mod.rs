@@ -98,6 +98,17 @@ pub mod paths {
     pub const HEIGHT: &str = "layer/height";
     /// The layer: the pattern metrics per frame (`contrast`, `wavelength`, `q2`, `q4`, `q6`).
     pub const PATTERN: &str = "pattern";
+    /// The measurement band, drawn across the box (scenes with a band).
+    pub const BAND: &str = "box/band";
+    /// The Gaussian densities of the same σ as the histograms (static).
+    pub const HIST_VX_GAUSS: &str = "histograms/vx/gaussian";
+    pub const HIST_VZ_GAUSS: &str = "histograms/vz/gaussian";
+    /// What the live histograms count: the samples, σ, the region and the cycles (text).
+    pub const HIST_STATS: &str = "histograms/stats";
+    /// Single-ball scenes: the height of the ball's lowest point, z - d/2, and of the plate (the
+    /// box bottom), m.
+    pub const BALL_BOTTOM: &str = "ball/bottom_z";
+    pub const PLATE_Z: &str = "ball/plate_z";
 }
 
 /// Which observations become frames.
