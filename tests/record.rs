@@ -177,6 +177,8 @@ fn single_particle_recording_matches_the_simulator() {
         "ball/spin_y",
         "ball/collisions/sidewall",
         "ball/collisions/bottom",
+        "ball/bottom_z",
+        "ball/plate_z",
     ] {
         assert!(
             report
@@ -194,6 +196,14 @@ fn single_particle_recording_matches_the_simulator() {
         rec.rows("ball/collisions/sidewall"),
         summary.events.ball_sidewall
     );
+    // The heights at every frame and at every bottom collision, where ball and plate meet.
+    for e in ["ball/bottom_z", "ball/plate_z"] {
+        assert_eq!(
+            rec.rows(e),
+            summary.events.ball_bottom + expected_frames,
+            "{e}"
+        );
+    }
     assert_positions_match(&out, &probe);
 
     let csv = temp_path("single.csv");
@@ -224,7 +234,15 @@ fn monolayer_recording_matches_the_simulator() {
     assert_eq!(stats.frames_logged, expected_frames);
     // Frames travel in batches: far fewer messages than frames.
     assert!(stats.bytes > 0 && stats.messages > 0 && stats.messages < expected_frames);
-    for e in ["histograms/vx", "histograms/vz", "counts/ball_ball"] {
+    for e in [
+        "histograms/vx",
+        "histograms/vz",
+        "histograms/vx/gaussian",
+        "histograms/vz/gaussian",
+        "histograms/stats",
+        "box/band",
+        "counts/ball_ball",
+    ] {
         assert!(
             report
                 .entities

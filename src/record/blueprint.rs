@@ -19,7 +19,7 @@ use std::time::Duration;
 
 use glam::DVec3;
 use rerun::external::re_sdk_types::blueprint::archetypes::{
-    ContainerBlueprint, EyeControls3D, NearClipPlane, PanelBlueprint, PlotLegend,
+    ContainerBlueprint, EyeControls3D, LineGrid3D, NearClipPlane, PanelBlueprint, PlotLegend,
     TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint,
 };
 use rerun::external::re_sdk_types::blueprint::components::{
@@ -379,9 +379,11 @@ fn camera_archetypes(camera: &Camera, length: f64) -> (EyeControls3D, NearClipPl
     (eye, clip)
 }
 
-/// A 3D view of `/box` framing `frame`.
+/// A 3D view of `/box` framing `frame`. Without the viewer's floor grid: seen from the front it
+/// is a few lines across the box, and the box's own edges give the scale.
 fn framed_view(name: &str, frame: Frame) -> Node {
-    let mut node = view("3D", name, "/box", &["/box/**"]);
+    let mut node = view("3D", name, "/box", &["/box/**"])
+        .with_property("LineGrid3D", LineGrid3D::new().with_visible(false));
     if let Node::View { frame: f, .. } = &mut node {
         *f = Some(frame);
     }
@@ -549,7 +551,7 @@ fn histogram_views(region: &str) -> Vec<Node> {
         view(
             "BarChart",
             &format!(
-                "P(v_{c}/σ_{c}) {region}: bars measured, orange stems the Gaussian of the same σ; abscissa v_{c}/σ_{c}"
+                "P(v_{c}/σ_{c}) {region}: blue bars measured, orange stems the Gaussian of the same σ; abscissa v_{c}/σ_{c}"
             ),
             &format!("/{path}"),
             &["$origin/**"],
@@ -615,7 +617,8 @@ fn layout(kind: SceneKind, world: &World, length: f64, ball: &FirstBall) -> Node
                                 paths::BALL_BOTTOM.trim_start_matches("ball/"),
                                 paths::PLATE_Z.trim_start_matches("ball/"),
                             ],
-                            Corner2D::RightTop,
+                            // The ball starts on the plate: the top left stays clear longest.
+                            Corner2D::LeftTop,
                         ),
                         ball_series("v_z", &["vz"], Corner2D::RightTop),
                         text_tabs(),

@@ -205,6 +205,20 @@ mod tests {
     }
 
     #[test]
+    fn sigma_and_count_are_those_of_the_samples() {
+        let mut h = BandHistogram::default();
+        assert_eq!((h.samples(), h.sigma()), (0, None));
+        h.push(0.0);
+        assert_eq!(h.sigma(), None, "all zero: no scale");
+        for v in [3.0, -3.0, 3.0] {
+            h.push(v);
+        }
+        assert_eq!(h.samples(), 4);
+        let s = h.sigma().unwrap();
+        assert!((s - (27.0f64 / 4.0).sqrt()).abs() < 1e-12, "{s}");
+    }
+
+    #[test]
     fn zero_and_extremes_are_counted() {
         let mut h = BandHistogram::default();
         for v in [0.0, -0.0, 1e-300, -1e-300, 1.0, -1.0] {

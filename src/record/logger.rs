@@ -516,7 +516,12 @@ impl Logger {
         let centres: Vec<f64> = (0..HIST_BINS)
             .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
             .collect();
-        let gaussian: Vec<f64> = centres
+        // The bars leave a gap at every bin edge, where the Gaussian's stems stand: both stay
+        // visible wherever the histogram is above or below its reference.
+        let edges: Vec<f64> = (0..=HIST_BINS)
+            .map(|b| HIST_LO + b as f64 * HIST_WIDTH)
+            .collect();
+        let gaussian: Vec<f64> = edges
             .iter()
             .map(|x| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt())
             .collect();
@@ -528,15 +533,17 @@ impl Logger {
                 path,
                 &BarChart::update_fields()
                     .with_abscissa(centres.clone())
-                    .with_widths(std::iter::repeat_n(HIST_WIDTH as f32, HIST_BINS))
+                    .with_widths(std::iter::repeat_n((0.7 * HIST_WIDTH) as f32, HIST_BINS))
                     .with_color(HIST_COLOR),
             ))?;
-            // Thin stems at the bar centres, drawn over the bars: the reference curve.
             rr(rec.log_static(
                 gauss,
                 &BarChart::new(gaussian.clone())
-                    .with_abscissa(centres.clone())
-                    .with_widths(std::iter::repeat_n((0.25 * HIST_WIDTH) as f32, HIST_BINS))
+                    .with_abscissa(edges.clone())
+                    .with_widths(std::iter::repeat_n(
+                        (0.25 * HIST_WIDTH) as f32,
+                        HIST_BINS + 1,
+                    ))
                     .with_color(GAUSS_COLOR),
             ))?;
         }
@@ -578,6 +585,23 @@ impl Logger {
             for (path, name, color) in series {
                 rr(rec.log_static(
                     format!("{}/{path}", paths::BALL),
+                    &SeriesLines::new().with_names([name]).with_colors([color]),
+                ))?;
+            }
+            for (path, name, color) in [
+                (
+                    paths::BALL_BOTTOM,
+                    "ball's lowest point z - d/2 [m]",
+                    Color::from_rgb(86, 180, 233),
+                ),
+                (
+                    paths::PLATE_Z,
+                    "plate (box bottom) z_box(t) [m]",
+                    Color::from_rgb(230, 159, 0),
+                ),
+            ] {
+                rr(rec.log_static(
+                    path,
                     &SeriesLines::new().with_names([name]).with_colors([color]),
                 ))?;
             }
@@ -788,6 +812,18 @@ impl Logger {
                 &|i| first(i).w.z * inv_t,
             ];
             if n > 0 {
+                // Heights: the ball's lowest point and the plate under it.
+                let bottom = (0..k).map(|i| first(i).r.z * len - f64::from(self.radius));
+                rr(rec.send_columns(
+                    paths::BALL_BOTTOM,
+                    times.clone(),
+                    rr(Scalars::new(bottom).columns_of_unit_batches())?,
+                ))?;
+                rr(rec.send_columns(
+                    paths::PLATE_Z,
+                    times.clone(),
+                    rr(Scalars::new(z_box.iter().map(|z| z * len)).columns_of_unit_batches())?,
+                ))?;
                 for (name, value) in BALL_SERIES.iter().zip(series) {
                     // Through f32, as the per-frame values always were.
                     let v = (0..k).map(|i| f64::from(value(i) as f32));
@@ -937,8 +973,8 @@ impl Logger {
             None => format!("v_{c}: no samples yet"),
         };
         format!(
-            "**Live** histograms of {region}, {cycles}: {}; {}. Bars 0.1 σ wide; orange stems: \
-             the Gaussian exp(-x²/2)/√(2π). The summary's measurement samples only its phases.",
+            "**Live** histograms of {region}, {cycles}: {}; {}. Blue bars: bins 0.1 σ wide; orange \
+             stems between them: the Gaussian exp(-x²/2)/√(2π). The summary's measurement samples only its phases.",
             stat("x", &self.vx),
             stat("z", &self.vz),
         )
@@ -1041,6 +1077,31 @@ impl Logger {
             rr(rec.send_columns(format!("{}/{name}", paths::BALL), [times.clone()], cols))?;
         }
         let (period, time) = (self.period, self.time);
+        // At a bottom collision the ball touches the plate: both heights are the contact's.
+        let bottom: Vec<&CollisionRecord> = ev
+            .iter()
+            .filter(|e| e.kind == CollisionKind::BallBottom)
+            .collect();
+        if !bottom.is_empty() {
+            let t = TimeColumn::new_duration_secs(
+                TIMELINE,
+                bottom.iter().map(|e| e.time.absolute(period) * time),
+            );
+            let c = self.container;
+            let len = self.length;
+            let plate = bottom.iter().map(|e| c.z_box(c.omega * e.time.tau) * len);
+            rr(rec.send_columns(
+                paths::PLATE_Z,
+                [t.clone()],
+                rr(Scalars::new(plate).columns_of_unit_batches())?,
+            ))?;
+            let contact = bottom.iter().map(|e| e.point.z * len);
+            rr(rec.send_columns(
+                paths::BALL_BOTTOM,
+                [t],
+                rr(Scalars::new(contact).columns_of_unit_batches())?,
+            ))?;
+        }
         for k in CollisionKind::ALL {
             let of_kind: Vec<&CollisionRecord> = ev.iter().filter(|e| e.kind == k).collect();
             if of_kind.is_empty() {
@@ -1182,10 +1243,13 @@ fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> String {
          `t` is exact): contact point, `class_ids` = kind ({kinds}), `t` [s], `i`, `j` (empty \
          for walls), `v_n` [m/s], `e`, `beta`, `tc`.\n\
          - `counts/*`: cumulative collisions per kind, at frames.\n\
-         - `histograms/vx`, `histograms/vz`: density of v/σ (σ² = <v²>) for balls with \
-         {blo} d ≤ z < {bhi} d ({bref:?} reference), over all frames so far.\n\
+         - `histograms/vx`, `histograms/vz` (many-ball scenes): live densities of v/σ \
+         (σ² = <v²>) for {region}, over every frame so far {warmup}; `histograms/*/gaussian`: \
+         the Gaussian of the same σ; `histograms/stats`: the samples and σ.\n\
+         - `box/band` (scenes with gravity): the measurement band.\n\
          - `ball/*` (single-particle scenes): post-collision and per-frame v and ω; \
-         `ball/collisions/*` marks each collision on the v_x curve.\n\n\
+         `ball/collisions/*` marks each collision on the v_x curve; `ball/bottom_z` and \
+         `ball/plate_z`: the heights of the ball's lowest point and of the plate [m].\n\n\
          ## Parameters\n\n```toml\n{toml}```\n",
         scene = setup.scene,
         version = env!("CARGO_PKG_VERSION"),
@@ -1199,12 +1263,81 @@ fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> String {
         w_ref = v_ref / (setup.world.max_radius * u.length),
         spin_every = SPIN_EVERY,
         amp = setup.world.container.amp * u.length,
-        blo = p.band_lo,
-        bhi = p.band_hi,
-        bref = p.band_reference,
+        region = if setup.kind == SceneKind::Cooling {
+            "every ball (the box has no gravity and no band)".to_string()
+        } else {
+            format!(
+                "balls with {} d ≤ z < {} d ({:?} reference)",
+                p.band_lo, p.band_hi, p.band_reference
+            )
+        },
+        warmup = if p.warmup_cycles == 0 {
+            "(no warm-up)".to_string()
+        } else {
+            format!("from cycle {} on (the warm-up excluded)", p.warmup_cycles)
+        },
         kinds = kinds.join(", "),
-        toml = p.to_toml_documented(setup.scene),
+        toml = wrap_toml(&p.to_toml_documented(setup.scene), TOML_WIDTH),
     )
+}
+
+/// Characters per line of the parameters in the description: a code block does not wrap, and
+/// the Description view is about this wide at the default window.
+const TOML_WIDTH: usize = 64;
+
+/// `toml` with every line longer than `width` broken: a value's trailing comment goes onto
+/// comment lines of its own, after the value, and long comments are wrapped at spaces. What
+/// TOML reads is unchanged.
+fn wrap_toml(toml: &str, width: usize) -> String {
+    let mut out = String::new();
+    for line in toml.lines() {
+        if line.chars().count() <= width {
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        }
+        // A value line's comment starts at the first `#` outside a string.
+        let mut in_string = false;
+        let mut split = None;
+        for (i, ch) in line.char_indices() {
+            match ch {
+                '"' => in_string = !in_string,
+                '#' if !in_string => {
+                    split = Some(i);
+                    break;
+                }
+                _ => {}
+            }
+        }
+        let (head, comment) = match split {
+            Some(i) => (line[..i].trim_end(), line[i + 1..].trim()),
+            None => (line, ""),
+        };
+        if !head.is_empty() {
+            out.push_str(head);
+            out.push('\n');
+        }
+        let indent = if head.is_empty() { "# " } else { "  # " };
+        let mut current = String::new();
+        for word in comment.split_whitespace() {
+            if !current.is_empty() && indent.len() + current.len() + 1 + word.len() > width {
+                out.push_str(indent);
+                out.push_str(&current);
+                out.push('\n');
+                current.clear();
+            }
+            if !current.is_empty() {
+                current.push(' ');
+            }
+            current.push_str(word);
+        }
+        if !current.is_empty() {
+            out.push_str(indent);
+            out.push_str(&current);
+            out.push('\n');
+        }
+    }
+    out
 }
 
 /// What a layer recording holds (its entities differ from the other scenes').
@@ -1250,7 +1383,7 @@ fn layer_description(setup: &Setup, dense_from_cycle: u64) -> String {
         phases = p.phases,
         dense = dense_from_cycle,
         range = super::layer::BALL_HEIGHT_RANGE,
-        toml = p.to_toml_documented(setup.scene),
+        toml = wrap_toml(&p.to_toml_documented(setup.scene), TOML_WIDTH),
     )
 }
 
@@ -1269,6 +1402,46 @@ mod tests {
             connect_url("rerun+http://h:1/proxy"),
             "rerun+http://h:1/proxy"
         );
+    }
+
+    #[test]
+    fn long_parameter_lines_wrap_and_read_back_the_same() {
+        let text = "# a header comment that is much longer than the width we allow here\n\
+                    n = 130                # number of spheres\n\
+                    name = \"a # b\"         # a string with a hash, and a comment that goes on and on\n\
+                    short = 1\n";
+        let wrapped = wrap_toml(text, 30);
+        assert!(
+            wrapped.lines().all(|l| l.chars().count() <= 30),
+            "{wrapped}"
+        );
+        let a: toml::Table = toml::from_str(text).unwrap();
+        let b: toml::Table = toml::from_str(&wrapped).unwrap();
+        assert_eq!(a, b);
+        assert!(
+            wrapped.contains("name = \"a # b\"\n  # a string"),
+            "{wrapped}"
+        );
+        // Every word of the comments is kept.
+        let words = |t: &str| t.split_whitespace().filter(|w| *w != "#").count();
+        assert_eq!(words(text), words(&wrapped));
+    }
+
+    #[test]
+    fn every_scene_s_parameters_read_back_after_wrapping() {
+        for info in crate::scene::SCENES {
+            let p = (info.defaults)();
+            let text = p.to_toml_documented(info.name);
+            let wrapped = wrap_toml(&text, TOML_WIDTH);
+            let a: toml::Table = toml::from_str(&text).unwrap();
+            let b: toml::Table = toml::from_str(&wrapped).unwrap();
+            assert_eq!(a, b, "{}", info.name);
+            assert!(
+                wrapped.lines().all(|l| l.chars().count() <= TOML_WIDTH),
+                "{}",
+                info.name
+            );
+        }
     }
 
     #[test]

@@ -26,12 +26,17 @@
 //!   4 ball_lid; labels in the static AnnotationContext on `events`), plus the columns `t` (s,
 //!   exact), `i`, `j` (empty for walls), `v_n` (m/s), `e`, `beta`, `tc`.
 //! - `counts/<kind>`: cumulative collision counts per kind, at frames.
-//! - `histograms/vx`, `histograms/vz`: BarCharts of the density of v/σ in the measurement band,
-//!   accumulated over frames, every [`HISTOGRAM_INTERVAL_S`] of simulated time.
+//! - `histograms/vx`, `histograms/vz`: BarCharts of the density of v/σ in the measurement band
+//!   (the cooling box: every ball), accumulated over the frames from `warmup_cycles` on, every
+//!   [`HISTOGRAM_INTERVAL_S`] of simulated time; `histograms/vx/gaussian` and
+//!   `histograms/vz/gaussian` the Gaussian of the same σ (static), `histograms/stats` a text of
+//!   the samples, σ and what is counted.
+//! - `box/band`: the measurement band across the box (scenes with a band).
 //! - single-particle scenes: `box/track`, a Transform3D at the ball's centre at every frame (the
 //!   3D view's camera follows it); `ball/vx`, `ball/vy`, `ball/vz`, `ball/spin_x|y|z` at every
 //!   collision (post-collision values) and frame, and `ball/collisions/<wall>` markers on the
-//!   v_x curve at collision instants.
+//!   v_x curve at collision instants; `ball/bottom_z` and `ball/plate_z`, the heights of the
+//!   ball's lowest point and of the plate, at every frame and bottom collision.
 //! - `summary` (static text): the run's JSON summary, written by [`Recorder::finish`].
 
 mod blueprint;
