@@ -78,6 +78,17 @@ impl BandHistogram {
         }
     }
 
+    /// Samples so far.
+    pub fn samples(&self) -> u64 {
+        self.n
+    }
+
+    /// σ = sqrt(<v²>) over the samples so far (None before the first, or if all are zero).
+    pub fn sigma(&self) -> Option<f64> {
+        let s = (self.sum_sq / self.n as f64).sqrt();
+        (self.n > 0 && s > 0.0 && s.is_finite()).then_some(s)
+    }
+
     /// Samples in cells below `cell` (exclusive).
     fn below_cell(&self, cell: usize) -> u64 {
         let mut i = cell.min(self.tree.len() - 1);
@@ -191,6 +202,20 @@ mod tests {
                 "scale {scale}: {moved} moved"
             );
         }
+    }
+
+    #[test]
+    fn sigma_and_count_are_those_of_the_samples() {
+        let mut h = BandHistogram::default();
+        assert_eq!((h.samples(), h.sigma()), (0, None));
+        h.push(0.0);
+        assert_eq!(h.sigma(), None, "all zero: no scale");
+        for v in [3.0, -3.0, 3.0] {
+            h.push(v);
+        }
+        assert_eq!(h.samples(), 4);
+        let s = h.sigma().unwrap();
+        assert!((s - (27.0f64 / 4.0).sqrt()).abs() < 1e-12, "{s}");
     }
 
     #[test]

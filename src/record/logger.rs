@@ -27,6 +27,7 @@ use super::{
 };
 use super::{SpareSenders, Summary, HISTOGRAM_INTERVAL_S, SPIN_EVERY};
 use crate::analysis::Band;
+use crate::config::BandReference;
 use crate::engine::{CollisionKind, CollisionRecord, Container, WallId, World};
 use crate::scene::{SceneKind, Setup};
 
@@ -39,14 +40,19 @@ const FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// Colours of the collision kinds, indexed by [`CollisionKind::index`].
 /// Okabe-Ito colours, which stay apart on the viewer's dark background (and for colour-blind
-/// eyes): yellow, sky blue, bluish green, vermillion, reddish purple.
+/// eyes), none repeated: yellow, sky blue, vermillion (the end walls, whose count in the
+/// cooling box follows the sidewalls' closely), bluish green, reddish purple.
 const KIND_COLORS: [Rgba32; 5] = [
     Rgba32::from_rgb(240, 228, 66),
     Rgba32::from_rgb(86, 180, 233),
-    Rgba32::from_rgb(0, 158, 115),
     Rgba32::from_rgb(213, 94, 0),
+    Rgba32::from_rgb(0, 158, 115),
     Rgba32::from_rgb(204, 121, 167),
 ];
+
+/// The histograms' bars (Okabe-Ito blue) and their Gaussian reference (orange).
+const HIST_COLOR: Rgba32 = Rgba32::from_rgb(0, 114, 178);
+const GAUSS_COLOR: Rgba32 = Rgba32::from_rgb(230, 159, 0);
 
 /// The viewer URL for `--connect`: empty for the default, a bare `host:port`, or a full URL.
 pub(crate) fn connect_url(addr: &str) -> String {
@@ -109,7 +115,7 @@ fn open_stream(
     scene: &str,
     name: String,
     kind: SceneKind,
-    (world, length, ball): (&World, f64, [f64; 3]),
+    (world, length, ball): (&World, f64, super::blueprint::FirstBall),
     sinks: Vec<Box<dyn LogSink>>,
 ) -> Result<RecordingStream, RecordError> {
     let rec = RecordingStreamBuilder::new(super::blueprint::application_id(scene))
@@ -121,7 +127,7 @@ fn open_stream(
         kind,
         world,
         length,
-        ball,
+        &ball,
         super::blueprint::application_id(scene),
     )
     .map_err(RecordError::Start)?;
@@ -239,6 +245,11 @@ struct Logger {
     container: Container,
     /// The measurement band (reduced heights), for the live histograms.
     band: Band,
+    /// What the live histograms sample: the band, or every ball (the cooling box, which has no
+    /// gravity and so no band).
+    whole_box: bool,
+    /// The first cycle the histograms count: the measurement's (after its warm-up).
+    warmup: u64,
     /// Speed colours: the colour of speed / v_ref in [0, 1] at `SPEED_COLOURS` steps.
     colours: Vec<u32>,
     vx: BandHistogram,
@@ -317,6 +328,8 @@ impl Logger {
             period: setup.world.period,
             container: *c,
             band: Band::of_params(&setup.params, c.width),
+            whole_box: setup.kind == SceneKind::Cooling,
+            warmup: setup.params.warmup_cycles,
             colours: (0..SPEED_COLOURS)
                 .map(|k| speed_color(k as f32 / (SPEED_COLOURS - 1) as f32).0 .0)
                 .collect(),
@@ -503,12 +516,53 @@ impl Logger {
         let centres: Vec<f64> = (0..HIST_BINS)
             .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
             .collect();
-        for path in [paths::HIST_VX, paths::HIST_VZ] {
+        // The bars leave a gap at every bin edge, where the Gaussian's stems stand: both stay
+        // visible wherever the histogram is above or below its reference.
+        let edges: Vec<f64> = (0..=HIST_BINS)
+            .map(|b| HIST_LO + b as f64 * HIST_WIDTH)
+            .collect();
+        let gaussian: Vec<f64> = edges
+            .iter()
+            .map(|x| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt())
+            .collect();
+        for (path, gauss) in [
+            (paths::HIST_VX, paths::HIST_VX_GAUSS),
+            (paths::HIST_VZ, paths::HIST_VZ_GAUSS),
+        ] {
             rr(rec.log_static(
                 path,
                 &BarChart::update_fields()
                     .with_abscissa(centres.clone())
-                    .with_widths(std::iter::repeat_n(HIST_WIDTH as f32, HIST_BINS)),
+                    .with_widths(std::iter::repeat_n((0.7 * HIST_WIDTH) as f32, HIST_BINS))
+                    .with_color(HIST_COLOR),
+            ))?;
+            rr(rec.log_static(
+                gauss,
+                &BarChart::new(gaussian.clone())
+                    .with_abscissa(edges.clone())
+                    .with_widths(std::iter::repeat_n(
+                        (0.25 * HIST_WIDTH) as f32,
+                        HIST_BINS + 1,
+                    ))
+                    .with_color(GAUSS_COLOR),
+            ))?;
+        }
+        if !self.whole_box && !self.single {
+            // The measurement band across the box (moving with the plate when measured from it).
+            let [w, g, _] = self.size;
+            let (lo, hi) = (
+                (self.band.lo * self.length) as f32,
+                (self.band.hi * self.length) as f32,
+            );
+            rr(rec.log_static(
+                paths::BAND,
+                &Boxes3D::from_centers_and_half_sizes(
+                    [[w / 2.0, g / 2.0, 0.5 * (lo + hi)]],
+                    [[w / 2.0, g / 2.0, 0.5 * (hi - lo)]],
+                )
+                .with_fill_mode(FillMode::Solid)
+                .with_colors([Color::from_unmultiplied_rgba(230, 159, 0, 70)])
+                .with_labels(["measurement band"]),
             ))?;
         }
         for k in CollisionKind::ALL {
@@ -531,6 +585,23 @@ impl Logger {
             for (path, name, color) in series {
                 rr(rec.log_static(
                     format!("{}/{path}", paths::BALL),
+                    &SeriesLines::new().with_names([name]).with_colors([color]),
+                ))?;
+            }
+            for (path, name, color) in [
+                (
+                    paths::BALL_BOTTOM,
+                    "ball's lowest point z - d/2 [m]",
+                    Color::from_rgb(86, 180, 233),
+                ),
+                (
+                    paths::PLATE_Z,
+                    "plate (box bottom) z_box(t) [m]",
+                    Color::from_rgb(230, 159, 0),
+                ),
+            ] {
+                rr(rec.log_static(
+                    path,
                     &SeriesLines::new().with_names([name]).with_colors([color]),
                 ))?;
             }
@@ -675,6 +746,23 @@ impl Logger {
         ))?;
         let c = self.container;
         let z_box: Vec<f64> = f.heads.iter().map(|h| c.z_box(c.omega * h.tau)).collect();
+        if !self.whole_box && !self.single && self.band.reference == BandReference::Plate {
+            let [w, g, _] = self.size;
+            let mid = 0.5 * (self.band.lo + self.band.hi);
+            let centres = z_box
+                .iter()
+                .flat_map(|&z| [w / 2.0, g / 2.0, ((z + mid) * len) as f32])
+                .collect();
+            rr(rec.send_columns(
+                paths::BAND,
+                times.clone(),
+                [rr(SerializedComponentBatch::new(
+                    vec3_array(centres),
+                    Boxes3D::descriptor_centers(),
+                )
+                .column_of_unit_batches())?],
+            ))?;
+        }
         let centres = z_box
             .iter()
             .flat_map(|&z| self.container_centre((z * len) as f32))
@@ -724,6 +812,18 @@ impl Logger {
                 &|i| first(i).w.z * inv_t,
             ];
             if n > 0 {
+                // Heights: the ball's lowest point and the plate under it.
+                let bottom = (0..k).map(|i| first(i).r.z * len - f64::from(self.radius));
+                rr(rec.send_columns(
+                    paths::BALL_BOTTOM,
+                    times.clone(),
+                    rr(Scalars::new(bottom).columns_of_unit_batches())?,
+                ))?;
+                rr(rec.send_columns(
+                    paths::PLATE_Z,
+                    times.clone(),
+                    rr(Scalars::new(z_box.iter().map(|z| z * len)).columns_of_unit_batches())?,
+                ))?;
                 for (name, value) in BALL_SERIES.iter().zip(series) {
                     // Through f32, as the per-frame values always were.
                     let v = (0..k).map(|i| f64::from(value(i) as f32));
@@ -738,10 +838,13 @@ impl Logger {
             return Ok(());
         }
         for (i, (head, z)) in f.heads.iter().zip(z_box).enumerate() {
-            for s in &f.states[i * n..(i + 1) * n] {
-                if self.band.contains(s.r.z, z) {
-                    self.vx.push(s.v.x * vel);
-                    self.vz.push(s.v.z * vel);
+            // As the measurement: nothing of the warm-up.
+            if head.cycle >= self.warmup {
+                for s in &f.states[i * n..(i + 1) * n] {
+                    if self.whole_box || self.band.contains(s.r.z, z) {
+                        self.vx.push(s.v.x * vel);
+                        self.vz.push(s.v.z * vel);
+                    }
                 }
             }
             self.frames_logged += 1;
@@ -835,14 +938,46 @@ impl Logger {
         Ok(())
     }
 
-    /// Log the densities of v_x/σ_x and v_z/σ_z at `t_s`, σ² = <v²> over all samples so far.
+    /// Log the densities of v_x/σ_x and v_z/σ_z at `t_s`, σ² = <v²> over all samples so far,
+    /// and what they count.
     fn histograms(&self, t_s: f64) -> LogResult {
         let rec = self.rec()?;
         rec.set_duration_secs(TIMELINE, t_s);
         for (path, samples) in [(paths::HIST_VX, &self.vx), (paths::HIST_VZ, &self.vz)] {
             rr(rec.log(path, &BarChart::new(samples.density())))?;
         }
+        rr(rec.log(
+            paths::HIST_STATS,
+            &TextDocument::from_markdown(self.histogram_text()),
+        ))?;
         Ok(())
+    }
+
+    /// What the live histograms hold so far: region, cycles, samples and σ.
+    fn histogram_text(&self) -> String {
+        let region = if self.whole_box {
+            "every ball in the box".to_string()
+        } else {
+            format!("the balls with {} d ≤ z < {} d", self.band.lo, self.band.hi)
+        };
+        let cycles = if self.warmup == 0 {
+            "every frame from the start".to_string()
+        } else {
+            format!(
+                "every frame from cycle {} on (the warm-up excluded)",
+                self.warmup
+            )
+        };
+        let stat = |c: &str, h: &BandHistogram| match h.sigma() {
+            Some(s) => format!("v_{c}: {} samples, σ_{c} = {s:.4e} m/s", h.samples()),
+            None => format!("v_{c}: no samples yet"),
+        };
+        format!(
+            "**Live** histograms of {region}, {cycles}: {}; {}. Blue bars: bins 0.1 σ wide; orange \
+             stems between them: the Gaussian exp(-x²/2)/√(2π). The summary's measurement samples only its phases.",
+            stat("x", &self.vx),
+            stat("z", &self.vz),
+        )
     }
 
     fn events(&mut self, ev: &[CollisionRecord]) -> LogResult {
@@ -942,6 +1077,31 @@ impl Logger {
             rr(rec.send_columns(format!("{}/{name}", paths::BALL), [times.clone()], cols))?;
         }
         let (period, time) = (self.period, self.time);
+        // At a bottom collision the ball touches the plate: both heights are the contact's.
+        let bottom: Vec<&CollisionRecord> = ev
+            .iter()
+            .filter(|e| e.kind == CollisionKind::BallBottom)
+            .collect();
+        if !bottom.is_empty() {
+            let t = TimeColumn::new_duration_secs(
+                TIMELINE,
+                bottom.iter().map(|e| e.time.absolute(period) * time),
+            );
+            let c = self.container;
+            let len = self.length;
+            let plate = bottom.iter().map(|e| c.z_box(c.omega * e.time.tau) * len);
+            rr(rec.send_columns(
+                paths::PLATE_Z,
+                [t.clone()],
+                rr(Scalars::new(plate).columns_of_unit_batches())?,
+            ))?;
+            let contact = bottom.iter().map(|e| e.point.z * len);
+            rr(rec.send_columns(
+                paths::BALL_BOTTOM,
+                [t],
+                rr(Scalars::new(contact).columns_of_unit_batches())?,
+            ))?;
+        }
         for k in CollisionKind::ALL {
             let of_kind: Vec<&CollisionRecord> = ev.iter().filter(|e| e.kind == k).collect();
             if of_kind.is_empty() {
@@ -1083,10 +1243,13 @@ fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> String {
          `t` is exact): contact point, `class_ids` = kind ({kinds}), `t` [s], `i`, `j` (empty \
          for walls), `v_n` [m/s], `e`, `beta`, `tc`.\n\
          - `counts/*`: cumulative collisions per kind, at frames.\n\
-         - `histograms/vx`, `histograms/vz`: density of v/σ (σ² = <v²>) for balls with \
-         {blo} d ≤ z < {bhi} d ({bref:?} reference), over all frames so far.\n\
+         - `histograms/vx`, `histograms/vz` (many-ball scenes): live densities of v/σ \
+         (σ² = <v²>) for {region}, over every frame so far {warmup}; `histograms/*/gaussian`: \
+         the Gaussian of the same σ; `histograms/stats`: the samples and σ.\n\
+         - `box/band` (scenes with gravity): the measurement band.\n\
          - `ball/*` (single-particle scenes): post-collision and per-frame v and ω; \
-         `ball/collisions/*` marks each collision on the v_x curve.\n\n\
+         `ball/collisions/*` marks each collision on the v_x curve; `ball/bottom_z` and \
+         `ball/plate_z`: the heights of the ball's lowest point and of the plate [m].\n\n\
          ## Parameters\n\n```toml\n{toml}```\n",
         scene = setup.scene,
         version = env!("CARGO_PKG_VERSION"),
@@ -1100,12 +1263,81 @@ fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> String {
         w_ref = v_ref / (setup.world.max_radius * u.length),
         spin_every = SPIN_EVERY,
         amp = setup.world.container.amp * u.length,
-        blo = p.band_lo,
-        bhi = p.band_hi,
-        bref = p.band_reference,
+        region = if setup.kind == SceneKind::Cooling {
+            "every ball (the box has no gravity and no band)".to_string()
+        } else {
+            format!(
+                "balls with {} d ≤ z < {} d ({:?} reference)",
+                p.band_lo, p.band_hi, p.band_reference
+            )
+        },
+        warmup = if p.warmup_cycles == 0 {
+            "(no warm-up)".to_string()
+        } else {
+            format!("from cycle {} on (the warm-up excluded)", p.warmup_cycles)
+        },
         kinds = kinds.join(", "),
-        toml = p.to_toml_documented(setup.scene),
+        toml = wrap_toml(&p.to_toml_documented(setup.scene), TOML_WIDTH),
     )
+}
+
+/// Characters per line of the parameters in the description: a code block does not wrap, and
+/// the Description view is about this wide at the default window.
+const TOML_WIDTH: usize = 64;
+
+/// `toml` with every line longer than `width` broken: a value's trailing comment goes onto
+/// comment lines of its own, after the value, and long comments are wrapped at spaces. What
+/// TOML reads is unchanged.
+fn wrap_toml(toml: &str, width: usize) -> String {
+    let mut out = String::new();
+    for line in toml.lines() {
+        if line.chars().count() <= width {
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        }
+        // A value line's comment starts at the first `#` outside a string.
+        let mut in_string = false;
+        let mut split = None;
+        for (i, ch) in line.char_indices() {
+            match ch {
+                '"' => in_string = !in_string,
+                '#' if !in_string => {
+                    split = Some(i);
+                    break;
+                }
+                _ => {}
+            }
+        }
+        let (head, comment) = match split {
+            Some(i) => (line[..i].trim_end(), line[i + 1..].trim()),
+            None => (line, ""),
+        };
+        if !head.is_empty() {
+            out.push_str(head);
+            out.push('\n');
+        }
+        let indent = if head.is_empty() { "# " } else { "  # " };
+        let mut current = String::new();
+        for word in comment.split_whitespace() {
+            if !current.is_empty() && indent.len() + current.len() + 1 + word.len() > width {
+                out.push_str(indent);
+                out.push_str(&current);
+                out.push('\n');
+                current.clear();
+            }
+            if !current.is_empty() {
+                current.push(' ');
+            }
+            current.push_str(word);
+        }
+        if !current.is_empty() {
+            out.push_str(indent);
+            out.push_str(&current);
+            out.push('\n');
+        }
+    }
+    out
 }
 
 /// What a layer recording holds (its entities differ from the other scenes').
@@ -1151,7 +1383,7 @@ fn layer_description(setup: &Setup, dense_from_cycle: u64) -> String {
         phases = p.phases,
         dense = dense_from_cycle,
         range = super::layer::BALL_HEIGHT_RANGE,
-        toml = p.to_toml_documented(setup.scene),
+        toml = wrap_toml(&p.to_toml_documented(setup.scene), TOML_WIDTH),
     )
 }
 
@@ -1170,6 +1402,46 @@ mod tests {
             connect_url("rerun+http://h:1/proxy"),
             "rerun+http://h:1/proxy"
         );
+    }
+
+    #[test]
+    fn long_parameter_lines_wrap_and_read_back_the_same() {
+        let text = "# a header comment that is much longer than the width we allow here\n\
+                    n = 130                # number of spheres\n\
+                    name = \"a # b\"         # a string with a hash, and a comment that goes on and on\n\
+                    short = 1\n";
+        let wrapped = wrap_toml(text, 30);
+        assert!(
+            wrapped.lines().all(|l| l.chars().count() <= 30),
+            "{wrapped}"
+        );
+        let a: toml::Table = toml::from_str(text).unwrap();
+        let b: toml::Table = toml::from_str(&wrapped).unwrap();
+        assert_eq!(a, b);
+        assert!(
+            wrapped.contains("name = \"a # b\"\n  # a string"),
+            "{wrapped}"
+        );
+        // Every word of the comments is kept.
+        let words = |t: &str| t.split_whitespace().filter(|w| *w != "#").count();
+        assert_eq!(words(text), words(&wrapped));
+    }
+
+    #[test]
+    fn every_scene_s_parameters_read_back_after_wrapping() {
+        for info in crate::scene::SCENES {
+            let p = (info.defaults)();
+            let text = p.to_toml_documented(info.name);
+            let wrapped = wrap_toml(&text, TOML_WIDTH);
+            let a: toml::Table = toml::from_str(&text).unwrap();
+            let b: toml::Table = toml::from_str(&wrapped).unwrap();
+            assert_eq!(a, b, "{}", info.name);
+            assert!(
+                wrapped.lines().all(|l| l.chars().count() <= TOML_WIDTH),
+                "{}",
+                info.name
+            );
+        }
     }
 
     #[test]
