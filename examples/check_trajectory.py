@@ -90,6 +90,11 @@ def main():
     ap.add_argument("summary")
     args = ap.parse_args()
     summary = json.load(open(args.summary))
+    # A `sidewall patterns` case file wraps the run's summary with the case's bookkeeping.
+    if "parameters" not in summary and isinstance(summary.get("summary"), dict):
+        summary = summary["summary"]
+    if "parameters" not in summary:
+        sys.exit(f"{args.summary}: not a sidewall summary (no `parameters`)")
     params = summary["parameters"]
     box_width = float(params["box_width"])
     phases = int(params["phases"])

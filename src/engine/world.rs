@@ -345,7 +345,7 @@ impl QueueKind {
 }
 
 /// The calendar is used from this many particles on: below, the heap is small enough to stay
-/// in cache and a calendar only adds work (measured: docs/performance.md).
+/// in cache and a calendar only adds work (measured when the calendar was added).
 pub const CALENDAR_MIN_N: usize = 4096;
 
 /// Where the engine stores particles (config key `particle_order`): in the order of their
