@@ -8,7 +8,7 @@
 //! anything) to the `sidewall-logger` thread, which converts units and colours, owns the
 //! `RecordingStream` and its `sim_time` timeline, and sends every entity's rows in columns. The
 //! recording threads run at a lower priority than the simulation (see `logger`), and the file is
-//! written uncompressed by default (see `sink`): both for the target of recording costing at most a
+//! written uncompressed by default (see `rrd_file`): both for the target of recording costing at most a
 //! quarter of the run's wall time on two cores.
 //!
 //! What a recording holds (SI units throughout, timeline `sim_time`, a duration in seconds):
@@ -40,12 +40,12 @@
 //! - `summary` (static text): the run's JSON summary, written by [`Recorder::finish`].
 
 mod blueprint;
-mod histogram;
 mod layer;
 mod live;
+mod live_histogram;
 mod logger;
 mod reader;
-mod sink;
+mod rrd_file;
 
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};

@@ -176,7 +176,12 @@ impl Logger {
     }
 
     /// The cumulative collision counts by kind.
-    fn count_columns(&self, rec: &RecordingStream, f: &Frames, times: &[TimeColumn; 1]) -> LogResult {
+    fn count_columns(
+        &self,
+        rec: &RecordingStream,
+        f: &Frames,
+        times: &[TimeColumn; 1],
+    ) -> LogResult {
         for kind in CollisionKind::ALL {
             let counts = f.heads.iter().map(|h| h.counts[kind.index()] as f64);
             rr(rec.send_columns(

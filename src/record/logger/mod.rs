@@ -18,10 +18,10 @@ use rerun::{
     SeriesLines, SeriesPoints, TextDocument, TimeColumn, Transform3D,
 };
 
-use super::histogram::{BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
 use super::layer::{height_colour, LayerView};
 use super::live::LiveSink;
-use super::sink::RrdFileSink;
+use super::live_histogram::{BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
+use super::rrd_file::RrdFileSink;
 use super::{
     paths, FrameSchedule, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE,
 };
