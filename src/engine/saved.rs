@@ -188,7 +188,7 @@ impl EngineState {
                         "the event of particle {i} names partner {j}; there are {n}"
                     ));
                 }
-                EventKind::Cell { axis, dir } if axis > 2 || dir.abs() != 1 => {
+                EventKind::Cell { axis, dir } if axis > 2 || !(dir == 1 || dir == -1) => {
                     return Err(format!(
                         "the event of particle {i} crosses along axis {axis} direction {dir}"
                     ));
