@@ -7,6 +7,19 @@ use super::*;
 impl Logger {
     pub(super) fn log_static(&self) -> LogResult {
         let rec = self.rec()?;
+        self.static_scene(rec)?;
+        if self.layer.is_some() {
+            // The layer has its own series (logged with its scene) and no histograms.
+            return Ok(());
+        }
+        self.static_histograms(rec)?;
+        self.static_series(rec)
+    }
+
+    /// The description, the axes, the collision kinds' annotation, the radii, the container
+    /// (and for the layer its box and lid at rest, plate, height images and count series: all
+    /// it has).
+    fn static_scene(&self, rec: &RecordingStream) -> LogResult {
         rr(rec.log_static(
             paths::DESCRIPTION,
             &TextDocument::from_markdown(self.description.clone()),
@@ -79,6 +92,11 @@ impl Logger {
             }
             return Ok(());
         }
+        Ok(())
+    }
+
+    /// The live histograms' bars and the stems of their Gaussian reference, which never move.
+    fn static_histograms(&self, rec: &RecordingStream) -> LogResult {
         // The bars' positions and widths never change: once, statically.
         let centres: Vec<f64> = (0..HIST_BINS)
             .map(|b| HIST_LO + (b as f64 + 0.5) * HIST_WIDTH)
@@ -114,6 +132,11 @@ impl Logger {
                     .with_color(GAUSS_COLOR),
             ))?;
         }
+        Ok(())
+    }
+
+    /// The measurement band, and the names and colours of every time series.
+    fn static_series(&self, rec: &RecordingStream) -> LogResult {
         if !self.whole_box && !self.single {
             // The measurement band across the box (moving with the plate when measured from it).
             let [w, g, _] = self.size;
