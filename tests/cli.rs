@@ -20,6 +20,22 @@ fn assert_ok(out: &Output) {
     );
 }
 
+/// The command `what` failed without a panic and without output, with exactly one line on
+/// stderr that says `needle`.
+fn assert_refused(what: &str, out: &Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(!out.status.success(), "{what} succeeded");
+    assert!(!stderr.contains("panicked"), "{what} panicked: {stderr}");
+    assert!(
+        stderr.contains(needle),
+        "{what}: stderr does not say `{needle}`: {stderr}"
+    );
+    let lines: Vec<_> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{what}: expected one line, got: {stderr}");
+    assert!(stdout.is_empty(), "{what}: printed output: {stdout}");
+}
+
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sidewall-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -221,17 +237,7 @@ fn bad_input_is_refused_clearly() {
     assert!(cases.len() >= 25);
     for (args, needle) in cases {
         let out = bin().args(&args).output().unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(!out.status.success(), "{args:?} succeeded");
-        assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
-        assert!(
-            stderr.contains(needle),
-            "{args:?}: stderr does not say `{needle}`: {stderr}"
-        );
-        let lines: Vec<_> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-        assert_eq!(lines.len(), 1, "{args:?}: expected one line, got: {stderr}");
-        assert!(stdout.is_empty(), "{args:?}: printed output: {stdout}");
+        assert_refused(&format!("{args:?}"), &out, needle);
     }
     // Nothing was written for the refused runs.
     assert_eq!(std::fs::read_to_string(tmp("existing.json")).unwrap(), "{}");
@@ -295,20 +301,13 @@ fn damaged_checkpoints_are_refused_in_one_line() {
             .arg(&path)
             .output()
             .unwrap();
+        assert_refused(name, &out, needle);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{name}: {stderr}");
-        assert!(!stderr.contains("panicked"), "{name} panicked: {stderr}");
-        assert!(
-            stderr.contains(needle),
-            "{name}: `{stderr}` does not say `{needle}`"
-        );
         assert!(
             stderr.contains(&path.display().to_string()),
             "{name}: {stderr}"
         );
-        let lines = stderr.lines().filter(|l| !l.trim().is_empty()).count();
-        assert_eq!(lines, 1, "{name}: {stderr}");
-        assert!(out.stdout.is_empty(), "{name}");
     }
     // The undamaged file resumes.
     let out = bin()

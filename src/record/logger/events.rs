@@ -35,42 +35,39 @@ impl Logger {
                 ]
             })
             .collect();
-        let unit = |a: ArrayRef, d: ComponentDescriptor| {
-            rr(SerializedComponentBatch::new(a, d).column_of_unit_batches())
-        };
         let f64_col = |name: &'static str, f: &dyn Fn(&CollisionRecord) -> f64| {
-            unit(
+            unit_batches(
                 Arc::new(Float64Array::from_iter_values(ev.iter().map(f))),
                 ComponentDescriptor::partial(name),
             )
         };
         let vel = self.velocity;
         let columns = [
-            unit(vec3_array(points), Points3D::descriptor_positions())?,
-            unit(
+            unit_batches(vec3_array(points), Points3D::descriptor_positions())?,
+            unit_batches(
                 Arc::new(UInt16Array::from_iter_values(
                     ev.iter().map(|e| e.kind.index() as u16),
                 )),
                 Points3D::descriptor_class_ids(),
             )?,
-            unit(
+            unit_batches(
                 Arc::new(Float64Array::from(t)),
                 ComponentDescriptor::partial(EV_T),
             )?,
             f64_col(EV_VN, &|e| e.vn * vel)?,
             f64_col(EV_E, &|e| e.e)?,
             f64_col(EV_BETA, &|e| e.beta)?,
-            unit(
+            unit_batches(
                 Arc::new(UInt32Array::from_iter_values(ev.iter().map(|e| e.i))),
                 ComponentDescriptor::partial(EV_I),
             )?,
             // j: one value for ball-ball rows, none for wall rows (an empty list, not a sentinel).
-            rr(SerializedComponentBatch::new(
+            batch_rows(
                 Arc::new(UInt32Array::from_iter_values(ev.iter().filter_map(|e| e.j))),
                 ComponentDescriptor::partial(EV_J),
-            )
-            .partitioned(ev.iter().map(|e| usize::from(e.j.is_some()))))?,
-            unit(
+                ev.iter().map(|e| usize::from(e.j.is_some())),
+            )?,
+            unit_batches(
                 Arc::new(BooleanArray::from_iter(ev.iter().map(|e| Some(e.tc)))),
                 ComponentDescriptor::partial(EV_TC),
             )?,

@@ -94,16 +94,8 @@ impl Logger {
                     spin_frames.iter().map(|&i| f.heads[i].t_s),
                 )],
                 [
-                    rr(SerializedComponentBatch::new(
-                        vec3_array(vectors),
-                        Arrows3D::descriptor_vectors(),
-                    )
-                    .partitioned(rows()))?,
-                    rr(SerializedComponentBatch::new(
-                        vec3_array(origins),
-                        Arrows3D::descriptor_origins(),
-                    )
-                    .partitioned(rows()))?,
+                    batch_rows(vec3_array(vectors), Arrows3D::descriptor_vectors(), rows())?,
+                    batch_rows(vec3_array(origins), Arrows3D::descriptor_origins(), rows())?,
                 ],
             ))?;
         }
@@ -111,21 +103,21 @@ impl Logger {
             paths::BALLS,
             times.clone(),
             [
-                rr(SerializedComponentBatch::new(
+                batch_rows(
                     vec3_array(positions),
                     Points3D::descriptor_positions(),
-                )
-                .partitioned(rows()))?,
-                rr(SerializedComponentBatch::new(
+                    rows(),
+                )?,
+                batch_rows(
                     Arc::new(UInt32Array::from(colours)),
                     Points3D::descriptor_colors(),
-                )
-                .partitioned(rows()))?,
-                rr(SerializedComponentBatch::new(
+                    rows(),
+                )?,
+                batch_rows(
                     vec3_array(velocities),
                     ComponentDescriptor::partial(BALL_VELOCITY),
-                )
-                .partitioned(rows()))?,
+                    rows(),
+                )?,
             ],
         ))?;
         Ok(())
@@ -152,11 +144,10 @@ impl Logger {
             rr(rec.send_columns(
                 paths::BAND,
                 times.clone(),
-                [rr(SerializedComponentBatch::new(
+                [unit_batches(
                     vec3_array(centres),
                     Boxes3D::descriptor_centers(),
-                )
-                .column_of_unit_batches())?],
+                )?],
             ))?;
         }
         let centres = z_box
@@ -166,11 +157,10 @@ impl Logger {
         rr(rec.send_columns(
             paths::CONTAINER,
             times.clone(),
-            [rr(SerializedComponentBatch::new(
+            [unit_batches(
                 vec3_array(centres),
                 Boxes3D::descriptor_centers(),
-            )
-            .column_of_unit_batches())?],
+            )?],
         ))?;
         Ok(z_box)
     }
@@ -216,11 +206,10 @@ impl Logger {
         rr(rec.send_columns(
             paths::TRACK,
             times.clone(),
-            [rr(SerializedComponentBatch::new(
+            [unit_batches(
                 vec3_array(centres),
                 Transform3D::descriptor_translation(),
-            )
-            .column_of_unit_batches())?],
+            )?],
         ))?;
         let first = |frame: usize| f.states[frame * n];
         let series: [&dyn Fn(usize) -> f64; 6] = [
@@ -318,16 +307,16 @@ impl Logger {
                     with_balls.iter().map(|&i| f.heads[i].t_s),
                 )],
                 [
-                    rr(SerializedComponentBatch::new(
+                    batch_rows(
                         vec3_array(positions),
                         Points3D::descriptor_positions(),
-                    )
-                    .partitioned(rows()))?,
-                    rr(SerializedComponentBatch::new(
+                        rows(),
+                    )?,
+                    batch_rows(
                         Arc::new(UInt32Array::from(colours)),
                         Points3D::descriptor_colors(),
-                    )
-                    .partitioned(rows()))?,
+                        rows(),
+                    )?,
                 ],
             ))?;
         }
@@ -343,11 +332,10 @@ impl Logger {
         rr(rec.send_columns(
             paths::PLATE,
             times.clone(),
-            [rr(SerializedComponentBatch::new(
+            [unit_batches(
                 vec3_array(centres),
                 Boxes3D::descriptor_centers(),
-            )
-            .column_of_unit_batches())?],
+            )?],
         ))?;
         for kind in CollisionKind::ALL {
             let counts = f.heads.iter().map(|h| h.counts[kind.index()] as f64);

@@ -274,6 +274,23 @@ fn rr<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<T, String> {
     r.map_err(|e| e.to_string())
 }
 
+/// `array`, one row per frame of `rows` values each, as a column of `descriptor`.
+fn batch_rows(
+    array: ArrayRef,
+    descriptor: ComponentDescriptor,
+    rows: impl IntoIterator<Item = usize>,
+) -> Result<rerun::SerializedComponentColumn, String> {
+    rr(SerializedComponentBatch::new(array, descriptor).partitioned(rows))
+}
+
+/// `array`, one value per row, as a column of `descriptor`.
+fn unit_batches(
+    array: ArrayRef,
+    descriptor: ComponentDescriptor,
+) -> Result<rerun::SerializedComponentColumn, String> {
+    rr(SerializedComponentBatch::new(array, descriptor).column_of_unit_batches())
+}
+
 impl Logger {
     fn new(
         file: Option<RrdFileSink>,

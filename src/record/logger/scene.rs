@@ -82,15 +82,21 @@ impl Logger {
                     .with_colors([Color::from_rgb(120, 120, 120)]),
             ))?;
             layer.log_static(rec)?;
-            for k in CollisionKind::ALL {
-                rr(rec.log_static(
-                    format!("{}/{}", paths::COUNTS, k.name()),
-                    &SeriesLines::new()
-                        .with_names([k.name()])
-                        .with_colors([KIND_COLORS[k.index()]]),
-                ))?;
-            }
+            self.static_counts(rec)?;
             return Ok(());
+        }
+        Ok(())
+    }
+
+    /// The names and colours of the cumulative collision counts, one series per kind.
+    fn static_counts(&self, rec: &RecordingStream) -> LogResult {
+        for k in CollisionKind::ALL {
+            rr(rec.log_static(
+                format!("{}/{}", paths::COUNTS, k.name()),
+                &SeriesLines::new()
+                    .with_names([k.name()])
+                    .with_colors([KIND_COLORS[k.index()]]),
+            ))?;
         }
         Ok(())
     }
@@ -155,14 +161,7 @@ impl Logger {
                 .with_labels(["measurement band"]),
             ))?;
         }
-        for k in CollisionKind::ALL {
-            rr(rec.log_static(
-                format!("{}/{}", paths::COUNTS, k.name()),
-                &SeriesLines::new()
-                    .with_names([k.name()])
-                    .with_colors([KIND_COLORS[k.index()]]),
-            ))?;
-        }
+        self.static_counts(rec)?;
         if self.single {
             let series = [
                 ("vx", "v_x [m/s]", Color::from_rgb(230, 60, 60)),
