@@ -288,18 +288,7 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
         RunLength::Cycles(c) => Some(c),
         RunLength::Seconds(_) => None,
     };
-    let layer = setup.kind == SceneKind::Layer;
-    if let (Some(_), None) = (&trajectory, end_cycle) {
-        return Err(PlanError::TrajectoryPlan(
-            "the export covers whole cycles: give the run's length in cycles (--cycles)".into(),
-        ));
-    }
-    if trajectory.is_some() && !layer {
-        return Err(PlanError::TrajectoryPlan(format!(
-            "the benchmark's trajectory is a `layer` export, not one of scene `{}`",
-            setup.scene
-        )));
-    }
+    check_trajectory_plan(trajectory.as_ref(), end_cycle, &setup)?;
     let (mut sim, schedule, restore) = match start {
         Start::Fresh => (setup.simulation()?, None, None),
         Start::Resume {
@@ -308,73 +297,24 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
             observers,
         } => (*sim, Some(*schedule), Some(observers)),
     };
-    let end = end_cycle.unwrap_or_else(|| length.cycles(setup.params.frequency));
-    let window = trajectory
-        .as_ref()
-        .map_or_else(|| default_window_cycles(&setup), |t| t.cycles)
-        .min(end);
-    // The layer records its samples: one frame per cycle while it settles, every phase in the
-    // window (docs/physics.md §9.4).
-    let record = record.map(|cfg| match layer {
-        true => RecordConfig {
-            frames: FrameSchedule::Phases {
-                dense_from_cycle: end - window,
-            },
-            frame_rate: 0.0,
-            ..cfg
-        },
-        false => cfg,
-    });
-    let mut recorder = record
-        .as_ref()
-        .map(|cfg| Recorder::start(&setup, cfg))
-        .transpose()?;
-    let mut measurement = measure
-        .map(|opts| Measurement::new(&setup, &opts))
-        .transpose()?;
-    let mut patterns = layer.then(|| PatternWatch::new(&setup, end, window));
-    let mut export = trajectory
-        .as_ref()
-        .map(|t| TrajectoryExport::new(&setup, &t.path, end, t.cycles, checkpoint.is_some()));
+    let mut attached = Attached::new(
+        &setup,
+        record,
+        measure,
+        trajectory.as_ref(),
+        end_cycle.unwrap_or_else(|| length.cycles(setup.params.frequency)),
+        checkpoint.is_some(),
+    )?;
     let duration_s = length.seconds(setup.params.frequency);
     let opts = RunOptions {
         duration_s,
-        frame_rate: record.as_ref().map_or(frame_rate, |r| r.frame_rate),
-        samples: measurement.is_some() || patterns.is_some() || export.is_some(),
+        frame_rate: attached.frame_rate().unwrap_or(frame_rate),
+        samples: attached.wants_samples(),
         progress,
         stop,
         checkpoint_every: checkpoint.as_ref().map_or(0, |c| c.every),
-        end_cycle: match length {
-            RunLength::Cycles(c) => Some(c),
-            RunLength::Seconds(_) => None,
-        },
+        end_cycle,
     };
-    let mut observers: Vec<&mut dyn Observer> = Vec::with_capacity(extra.len() + 2);
-    for o in extra.iter_mut() {
-        observers.push(&mut **o);
-    }
-    if let Some(r) = recorder.as_mut() {
-        observers.push(r);
-    }
-    if let Some(m) = measurement.as_mut() {
-        observers.push(m);
-    }
-    if let Some(p) = patterns.as_mut() {
-        observers.push(p);
-    }
-    if let Some(e) = export.as_mut() {
-        observers.push(e);
-    }
-    if let Some(states) = &restore {
-        for ob in observers.iter_mut() {
-            if let Some((name, _)) = ob.save() {
-                if let Some(state) = states.get(&name) {
-                    ob.load(&name, state)
-                        .map_err(|message| PlanError::Restore { name, message })?;
-                }
-            }
-        }
-    }
     let mut write_checkpoint = |sim: &Simulation, sched: &Schedule, obs: &[&mut dyn Observer]| {
         let Some(c) = &checkpoint else {
             return Ok(());
@@ -391,22 +331,156 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
         .write(&c.path)
         .map_err(|e| e.to_string())
     };
-    let mut summary = run_sim(
-        &setup,
-        &mut sim,
-        schedule,
-        &opts,
-        &mut observers,
-        Some(&mut write_checkpoint),
-    );
-    drop(observers);
+    let mut summary = {
+        let mut observers = attached.with(extra);
+        if let Some(states) = &restore {
+            restore_observers(&mut observers, states)?;
+        }
+        run_sim(
+            &setup,
+            &mut sim,
+            schedule,
+            &opts,
+            &mut observers,
+            Some(&mut write_checkpoint),
+        )
+    };
     // The run's end (phase 0 of its last cycle) closes the layer's window; the run's samples
     // leave it to what follows.
     let reached_end = summary.error.is_none()
         && !summary.interrupted
         && end_cycle.is_some_and(|c| sim.time() == SimTime { cycle: c, tau: 0.0 });
-    let mut trajectory_written = false;
-    if reached_end && (patterns.is_some() || export.is_some()) {
+    let trajectory_written = reached_end && attached.close_window(&setup, &sim, &mut summary);
+    attached.finish(summary, summarize_measurement, trajectory_written)
+}
+
+/// The benchmark's export is of a `layer` run given in whole cycles.
+fn check_trajectory_plan(
+    trajectory: Option<&TrajectoryPlan>,
+    end_cycle: Option<u64>,
+    setup: &Setup,
+) -> Result<(), PlanError> {
+    if trajectory.is_none() {
+        return Ok(());
+    }
+    if end_cycle.is_none() {
+        return Err(PlanError::TrajectoryPlan(
+            "the export covers whole cycles: give the run's length in cycles (--cycles)".into(),
+        ));
+    }
+    if setup.kind != SceneKind::Layer {
+        return Err(PlanError::TrajectoryPlan(format!(
+            "the benchmark's trajectory is a `layer` export, not one of scene `{}`",
+            setup.scene
+        )));
+    }
+    Ok(())
+}
+
+/// Give every observer that saved a state in the checkpoint its state back.
+fn restore_observers(
+    observers: &mut [&mut dyn Observer],
+    states: &BTreeMap<String, toml::Value>,
+) -> Result<(), PlanError> {
+    for ob in observers.iter_mut() {
+        if let Some((name, _)) = ob.save() {
+            if let Some(state) = states.get(&name) {
+                ob.load(&name, state)
+                    .map_err(|message| PlanError::Restore { name, message })?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The observers a plan attaches beside the caller's: the recorder, the band measurement, the
+/// layer's pattern watch and the benchmark's export.
+struct Attached {
+    recorder: Option<Recorder>,
+    measurement: Option<Measurement>,
+    patterns: Option<PatternWatch>,
+    export: Option<TrajectoryExport>,
+    /// The recording's frame rate, when there is one.
+    record_frame_rate: Option<f64>,
+}
+
+impl Attached {
+    fn new(
+        setup: &Setup,
+        record: Option<RecordConfig>,
+        measure: Option<MeasureOptions>,
+        trajectory: Option<&TrajectoryPlan>,
+        end: u64,
+        checkpointed: bool,
+    ) -> Result<Attached, PlanError> {
+        let layer = setup.kind == SceneKind::Layer;
+        let window = trajectory
+            .map_or_else(|| default_window_cycles(setup), |t| t.cycles)
+            .min(end);
+        // The layer records its samples: one frame per cycle while it settles, every phase in
+        // the window (docs/physics.md §9.4).
+        let record = record.map(|cfg| match layer {
+            true => RecordConfig {
+                frames: FrameSchedule::Phases {
+                    dense_from_cycle: end - window,
+                },
+                frame_rate: 0.0,
+                ..cfg
+            },
+            false => cfg,
+        });
+        Ok(Attached {
+            record_frame_rate: record.as_ref().map(|r| r.frame_rate),
+            recorder: record
+                .as_ref()
+                .map(|cfg| Recorder::start(setup, cfg))
+                .transpose()?,
+            measurement: measure
+                .map(|opts| Measurement::new(setup, &opts))
+                .transpose()?,
+            patterns: layer.then(|| PatternWatch::new(setup, end, window)),
+            export: trajectory
+                .map(|t| TrajectoryExport::new(setup, &t.path, end, t.cycles, checkpointed)),
+        })
+    }
+
+    fn frame_rate(&self) -> Option<f64> {
+        self.record_frame_rate
+    }
+
+    /// Whether any of them reads the samples at the phases of the cycle.
+    fn wants_samples(&self) -> bool {
+        self.measurement.is_some() || self.patterns.is_some() || self.export.is_some()
+    }
+
+    /// The caller's observers first, then these, in the order the run feeds them.
+    fn with<'a>(&'a mut self, extra: &'a mut [&mut dyn Observer]) -> Vec<&'a mut dyn Observer> {
+        let mut observers: Vec<&mut dyn Observer> = Vec::with_capacity(extra.len() + 4);
+        for o in extra.iter_mut() {
+            observers.push(&mut **o);
+        }
+        if let Some(r) = self.recorder.as_mut() {
+            observers.push(r);
+        }
+        if let Some(m) = self.measurement.as_mut() {
+            observers.push(m);
+        }
+        if let Some(p) = self.patterns.as_mut() {
+            observers.push(p);
+        }
+        if let Some(e) = self.export.as_mut() {
+            observers.push(e);
+        }
+        observers
+    }
+
+    /// The layer's window ends at the run's end: its last sample goes to the pattern watch,
+    /// the recording and the export. Returns whether the export was written (its error goes to
+    /// the summary).
+    fn close_window(&mut self, setup: &Setup, sim: &Simulation, summary: &mut Summary) -> bool {
+        if self.patterns.is_none() && self.export.is_none() {
+            return false;
+        }
         let mut states = Vec::with_capacity(sim.len());
         sim.snapshot(&mut states);
         let time = sim.time();
@@ -419,45 +493,57 @@ pub fn execute(plan: RunPlan, extra: &mut [&mut dyn Observer]) -> Result<Execute
             stats: sim.stats(),
             displacement: None,
         };
-        if let Some(p) = patterns.as_mut() {
+        if let Some(p) = self.patterns.as_mut() {
             p.end(&obs);
         }
-        if let Some(r) = recorder.as_mut() {
+        if let Some(r) = self.recorder.as_mut() {
             r.observe(&obs);
         }
-        if let Some(e) = export.as_mut() {
-            match e.end(&obs) {
-                Ok(()) => trajectory_written = true,
-                Err(err) => summary.error = Some(err.to_string()),
+        match self.export.take().map(|mut e| e.end(&obs)) {
+            Some(Ok(())) => true,
+            Some(Err(err)) => {
+                summary.error = Some(err.to_string());
+                false
             }
+            None => false,
         }
     }
-    drop(export);
-    if let Some(p) = &patterns {
-        summary.patterns = p.summary().map(|s| {
-            serde_json::to_value(s)
-                .unwrap_or_else(|e| serde_json::json!({ "error": e.to_string() }))
-        });
+
+    /// The summary completed with what the observers found, and the recording closed.
+    fn finish(
+        self,
+        mut summary: Summary,
+        summarize_measurement: bool,
+        trajectory_written: bool,
+    ) -> Result<Executed, PlanError> {
+        drop(self.export);
+        if let Some(p) = &self.patterns {
+            summary.patterns = p.summary().map(|s| {
+                serde_json::to_value(s)
+                    .unwrap_or_else(|e| serde_json::json!({ "error": e.to_string() }))
+            });
+        }
+        let measurement = self.measurement.map(Measurement::into_result);
+        if let (Some(m), true) = (&measurement, summarize_measurement) {
+            // Too few samples (a short run, or one still in its warm-up) is not an error of
+            // the run.
+            summary.measurement = Some(match m.summary() {
+                Ok(s) => serde_json::to_value(s).map_err(|e| {
+                    AnalysisError::InvalidParameter(format!("measurement summary: {e}"))
+                })?,
+                Err(e) => serde_json::json!({ "unavailable": e.to_string() }),
+            });
+        }
+        let recording = self.recorder.map(|r| r.finish(&summary));
+        if let Some(Ok(stats)) = &recording {
+            summary.live_stream = stats.live.clone();
+        }
+        Ok(Executed {
+            summary,
+            measurement,
+            recording,
+            patterns: self.patterns,
+            trajectory_written,
+        })
     }
-    let measurement = measurement.map(Measurement::into_result);
-    if let (Some(m), true) = (&measurement, summarize_measurement) {
-        // Too few samples (a short run, or one still in its warm-up) is not an error of the run.
-        summary.measurement = Some(match m.summary() {
-            Ok(s) => serde_json::to_value(s).map_err(|e| {
-                AnalysisError::InvalidParameter(format!("measurement summary: {e}"))
-            })?,
-            Err(e) => serde_json::json!({ "unavailable": e.to_string() }),
-        });
-    }
-    let recording = recorder.map(|r| r.finish(&summary));
-    if let Some(Ok(stats)) = &recording {
-        summary.live_stream = stats.live.clone();
-    }
-    Ok(Executed {
-        summary,
-        measurement,
-        recording,
-        patterns,
-        trajectory_written,
-    })
 }

@@ -282,10 +282,66 @@ impl MeasurementResult {
         }
         let c_axis = Axis::centred(opts.c_bin, opts.c_half_bins)?;
         let full = estimate(&total, &c_axis, opts, None)?;
+        let (blocks, jk) = self.leave_one_out(&total, &full, &c_axis, opts)?;
+        let unit = self.velocity_unit_si;
+        let local = full.local.as_ref().ok();
+        let (wall_ball_ratio, wall_ball_ratio_err) = match (self.source, full.ratio.is_finite()) {
+            (Source::Md, true) => (Some(full.ratio), jk.err(|e| e.ratio)),
+            _ => (None, None),
+        };
+        let sigma_x_err = jk.err(|e| e.sigma_x);
+        Ok(MeasurementSummary {
+            source: self.source,
+            samples: total.vx.count,
+            blocks,
+            error_method: if blocks >= 2 {
+                "block_jackknife".into()
+            } else {
+                "none (fewer than 2 blocks)".into()
+            },
+            sigma_x: full.sigma_x,
+            sigma_x_err,
+            sigma_x_si: unit.map(|u| full.sigma_x * u),
+            sigma_x_si_err: unit.and_then(|u| sigma_x_err.map(|e| e * u)),
+            sigma_z: (total.vz.count > 0).then_some(full.sigma_z),
+            sigma_z_err: jk.err(|e| e.sigma_z),
+            mean_c: full.mean_c,
+            p0_sigma: full.p0_sigma,
+            p0_sigma_err: jk.err(|e| e.p0_sigma),
+            kurtosis: full.kurtosis,
+            kurtosis_err: jk.err(|e| e.kurtosis),
+            fit: fit_summary(&full, &jk),
+            fit_error: full.fit.as_ref().err().map(|e| e.to_string()),
+            alpha_local: local.map(|l| l.alpha),
+            alpha_local_err: jk.err(|e| e.local.as_ref().map_or(f64::NAN, |l| l.alpha)),
+            alpha_local_formal_err: local.map(|l| l.alpha_err),
+            alpha_local_norm: opts.local.norm,
+            alpha_local_error: full.local.as_ref().err().map(|e| e.to_string()),
+            wall_ball_ratio,
+            wall_ball_ratio_err,
+            wall_ball_ratio_per_ball: wall_ball_ratio.map(|r| r / 2.0),
+            band: self.band_summary(&total, &jk),
+            collision_rates: self.collision_rates(&total),
+            phases: phase_summaries(&total, &jk),
+            phase_variation: (self.source == Source::Md && total.phases.len() >= 2)
+                .then(|| phase_variation(&full, &jk)),
+            exact: None,
+            histogram: full.dist.bins.clone(),
+        })
+    }
+
+    /// The blocks with samples, and the estimates without each of them in turn (with the full
+    /// fit's range) when there are at least two.
+    fn leave_one_out(
+        &self,
+        total: &Block,
+        full: &Estimates,
+        c_axis: &Axis,
+        opts: &AnalysisOptions,
+    ) -> Result<(usize, LeaveOneOut), AnalysisError> {
         let used: Vec<(&Block, f64)> = (self.blocks.iter().zip(self.spans()))
             .filter(|(b, _)| b.vx.count > 0)
             .collect();
-        // Leave-one-out estimates with the full fit's range.
         let fixed = full.fit.as_ref().ok().map(|f| FitOptions {
             range: FitRange::Fixed {
                 c_min: f.range[0],
@@ -296,32 +352,16 @@ impl MeasurementResult {
         let mut loo = Vec::new();
         if used.len() >= 2 {
             for &(b, span) in &used {
-                let rest = without(&total, b, span)?;
-                loo.push(estimate(&rest, &c_axis, opts, fixed.as_ref())?);
+                let rest = without(total, b, span)?;
+                loo.push(estimate(&rest, c_axis, opts, fixed.as_ref())?);
             }
         }
-        let jk = |f: &dyn Fn(&Estimates) -> f64| -> Option<f64> {
-            jackknife(&loo.iter().map(f).collect::<Vec<_>>())
-        };
-        let unit = self.velocity_unit_si;
-        let fit = full.fit.as_ref().ok().map(|f| FitSummary {
-            a: f.a,
-            b: f.b,
-            alpha: f.alpha,
-            a_err: jk(&|e| e.fit.as_ref().map_or(f64::NAN, |g| g.a)),
-            b_err: jk(&|e| e.fit.as_ref().map_or(f64::NAN, |g| g.b)),
-            alpha_err: jk(&|e| e.fit.as_ref().map_or(f64::NAN, |g| g.alpha)),
-            a_formal_err: f.a_err,
-            b_formal_err: f.b_err,
-            alpha_formal_err: f.alpha_err,
-            range: f.range,
-            chi2: f.chi2,
-            ndf: f.ndf,
-            points: f.points,
-        });
-        let local = full.local.as_ref().ok();
-        // Collisions and band statistics (MD only).
-        let band = self.band.map(|band| {
+        Ok((used.len(), LeaveOneOut(loo)))
+    }
+
+    /// Collisions and band statistics (MD only).
+    fn band_summary(&self, total: &Block, jk: &LeaveOneOut) -> Option<BandSummary> {
+        self.band.map(|band| {
             let obs: u64 = total.phases.iter().map(|p| p.observations).sum();
             let in_band: u64 = total.phases.iter().map(|p| p.in_band).sum();
             let mean_count = in_band as f64 / obs.max(1) as f64;
@@ -332,86 +372,80 @@ impl MeasurementResult {
                 |n: f64| (mean_count > 0.0 && cycles > 0.0).then(|| n / (mean_count * cycles));
             BandSummary {
                 mean_count,
-                mean_count_err: jk(&|e| e.mean_count),
+                mean_count_err: jk.err(|e| e.mean_count),
                 areal_density: mean_count / (band.width * (band.hi - band.lo)),
                 collisions: named(&total.collisions_band),
                 sidewall_rate_per_band_particle: per_band(sw),
                 ball_ball_rate_per_band_particle: per_band(2.0 * bb),
             }
-        });
-        let (wall_ball_ratio, wall_ball_ratio_err) = match (self.source, full.ratio.is_finite()) {
-            (Source::Md, true) => (Some(full.ratio), jk(&|e| e.ratio)),
-            _ => (None, None),
-        };
-        let collision_rates = (self.source == Source::Md).then(|| {
+        })
+    }
+
+    /// Collisions of each kind per particle and cycle (MD only).
+    fn collision_rates(&self, total: &Block) -> Option<BTreeMap<String, f64>> {
+        (self.source == Source::Md).then(|| {
             let denom = self.particles as f64 * total.span();
             named(&total.collisions)
                 .into_iter()
                 .map(|(k, n)| (k, if denom > 0.0 { n as f64 / denom } else { 0.0 }))
                 .collect()
-        });
-        let phases = (0..total.phases.len())
-            .map(|j| {
-                let p = &total.phases[j];
-                PhaseSummary {
-                    phase: j as u32,
-                    observations: p.observations,
-                    mean_count: p.in_band as f64 / p.observations.max(1) as f64,
-                    mean_count_err: jk(&|e| e.phase_count.get(j).copied().unwrap_or(f64::NAN)),
-                    sigma_x: p.vx.rms(),
-                    sigma_x_err: jk(&|e| e.phase_sigma.get(j).copied().unwrap_or(f64::NAN)),
-                }
-            })
-            .collect();
-        let sigma_x_err = jk(&|e| e.sigma_x);
-        let phase_variation = (self.source == Source::Md && total.phases.len() >= 2).then(|| {
-            let v = |k: usize| (full.variation[k], jk(&|e| e.variation[k]));
-            PhaseVariation {
-                density: v(0).0,
-                density_err: v(0).1,
-                sigma_x: v(1).0,
-                sigma_x_err: v(1).1,
-                kurtosis: v(2).0,
-                kurtosis_err: v(2).1,
-            }
-        });
-        Ok(MeasurementSummary {
-            source: self.source,
-            samples: total.vx.count,
-            blocks: used.len(),
-            error_method: if used.len() >= 2 {
-                "block_jackknife".into()
-            } else {
-                "none (fewer than 2 blocks)".into()
-            },
-            sigma_x: full.sigma_x,
-            sigma_x_err,
-            sigma_x_si: unit.map(|u| full.sigma_x * u),
-            sigma_x_si_err: unit.and_then(|u| sigma_x_err.map(|e| e * u)),
-            sigma_z: (total.vz.count > 0).then_some(full.sigma_z),
-            sigma_z_err: jk(&|e| e.sigma_z),
-            mean_c: full.mean_c,
-            p0_sigma: full.p0_sigma,
-            p0_sigma_err: jk(&|e| e.p0_sigma),
-            kurtosis: full.kurtosis,
-            kurtosis_err: jk(&|e| e.kurtosis),
-            fit,
-            fit_error: full.fit.as_ref().err().map(|e| e.to_string()),
-            alpha_local: local.map(|l| l.alpha),
-            alpha_local_err: jk(&|e| e.local.as_ref().map_or(f64::NAN, |l| l.alpha)),
-            alpha_local_formal_err: local.map(|l| l.alpha_err),
-            alpha_local_norm: opts.local.norm,
-            alpha_local_error: full.local.as_ref().err().map(|e| e.to_string()),
-            wall_ball_ratio,
-            wall_ball_ratio_err,
-            wall_ball_ratio_per_ball: wall_ball_ratio.map(|r| r / 2.0),
-            band,
-            collision_rates,
-            phases,
-            phase_variation,
-            exact: None,
-            histogram: full.dist.bins.clone(),
         })
+    }
+}
+
+/// The leave-one-block-out estimates, for jackknife error bars.
+struct LeaveOneOut(Vec<Estimates>);
+
+impl LeaveOneOut {
+    /// The jackknife error of the quantity `f` picks from each estimate.
+    fn err(&self, f: impl Fn(&Estimates) -> f64) -> Option<f64> {
+        jackknife(&self.0.iter().map(f).collect::<Vec<_>>())
+    }
+}
+
+fn fit_summary(full: &Estimates, jk: &LeaveOneOut) -> Option<FitSummary> {
+    full.fit.as_ref().ok().map(|f| FitSummary {
+        a: f.a,
+        b: f.b,
+        alpha: f.alpha,
+        a_err: jk.err(|e| e.fit.as_ref().map_or(f64::NAN, |g| g.a)),
+        b_err: jk.err(|e| e.fit.as_ref().map_or(f64::NAN, |g| g.b)),
+        alpha_err: jk.err(|e| e.fit.as_ref().map_or(f64::NAN, |g| g.alpha)),
+        a_formal_err: f.a_err,
+        b_formal_err: f.b_err,
+        alpha_formal_err: f.alpha_err,
+        range: f.range,
+        chi2: f.chi2,
+        ndf: f.ndf,
+        points: f.points,
+    })
+}
+
+fn phase_summaries(total: &Block, jk: &LeaveOneOut) -> Vec<PhaseSummary> {
+    (0..total.phases.len())
+        .map(|j| {
+            let p = &total.phases[j];
+            PhaseSummary {
+                phase: j as u32,
+                observations: p.observations,
+                mean_count: p.in_band as f64 / p.observations.max(1) as f64,
+                mean_count_err: jk.err(|e| e.phase_count.get(j).copied().unwrap_or(f64::NAN)),
+                sigma_x: p.vx.rms(),
+                sigma_x_err: jk.err(|e| e.phase_sigma.get(j).copied().unwrap_or(f64::NAN)),
+            }
+        })
+        .collect()
+}
+
+fn phase_variation(full: &Estimates, jk: &LeaveOneOut) -> PhaseVariation {
+    let v = |k: usize| (full.variation[k], jk.err(|e| e.variation[k]));
+    PhaseVariation {
+        density: v(0).0,
+        density_err: v(0).1,
+        sigma_x: v(1).0,
+        sigma_x_err: v(1).1,
+        kurtosis: v(2).0,
+        kurtosis_err: v(2).1,
     }
 }
 

@@ -213,46 +213,13 @@ fn run_case(
     log: &(dyn Fn(&str) + Sync),
 ) -> Result<bool, PatternsError> {
     let dir = CaseDir::new(&spec.out, case);
-    let err = |message: String| PatternsError::Case { case, message };
     if dir.finished().is_some() {
         log(&format!("case {case}: done before, kept"));
         return Ok(true);
     }
     create_dir(&dir.0)?;
     let export_cycles = case.info().export_cycles.min(setup.params.cycles);
-    let (setup, start, length) = if dir.checkpoint().is_file() {
-        let (resumed, start, length) = plan::resume(&dir.checkpoint(), None, None, 0.0)?;
-        if resumed.params != setup.params {
-            return Err(err(format!(
-                "the checkpoint {} is of a run with other parameters; use another --out, or \
-                 remove {}",
-                dir.checkpoint().display(),
-                dir.0.display()
-            )));
-        }
-        let at = match &start {
-            Start::Resume { sim, .. } => sim.time().cycle,
-            Start::Fresh => 0,
-        };
-        log(&format!(
-            "case {case}: resuming at cycle {at} of {}",
-            setup.params.cycles
-        ));
-        (resumed, start, length)
-    } else {
-        log(&format!(
-            "case {case}: Gamma = {}, f* = {}, N = {}, {} cycles from a fresh start",
-            setup.params.gamma,
-            setup.params.f_star.unwrap_or(0.0),
-            setup.params.n,
-            setup.params.cycles
-        ));
-        (
-            setup.clone(),
-            Start::Fresh,
-            RunLength::Cycles(setup.params.cycles),
-        )
-    };
+    let (setup, start, length) = case_start(&dir, case, setup, log)?;
     let start_cycle = match &start {
         Start::Resume { sim, .. } => sim.time().cycle,
         Start::Fresh => 0,
@@ -283,19 +250,83 @@ fn run_case(
     if let Some(Err(e)) = &done.recording {
         log(&format!("case {case}: the recording failed: {e}"));
     }
-    let summary = done.summary;
-    if summary.interrupted {
+    if done.summary.interrupted {
         log(&format!(
             "case {case}: interrupted at {} cycles; run again to continue from {}",
-            summary.cycles,
+            done.summary.cycles,
             dir.checkpoint().display()
         ));
         return Ok(false);
     }
-    if let Some(e) = &summary.error {
+    let record = CaseRecord {
+        case,
+        wall_time_total_s: progress.total_wall_s(),
+        settled_cycle: end - export_cycles,
+        export_cycles,
+        summary: done.summary.clone(),
+    };
+    save_case(&dir, &done, record, log)?;
+    Ok(true)
+}
+
+/// Where a case starts: its checkpoint (of a run with the same parameters), or afresh.
+fn case_start(
+    dir: &CaseDir,
+    case: LayerCase,
+    setup: &Setup,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<(Setup, Start, RunLength), PatternsError> {
+    if !dir.checkpoint().is_file() {
+        log(&format!(
+            "case {case}: Gamma = {}, f* = {}, N = {}, {} cycles from a fresh start",
+            setup.params.gamma,
+            setup.params.f_star.unwrap_or(0.0),
+            setup.params.n,
+            setup.params.cycles
+        ));
+        return Ok((
+            setup.clone(),
+            Start::Fresh,
+            RunLength::Cycles(setup.params.cycles),
+        ));
+    }
+    let (resumed, start, length) = plan::resume(&dir.checkpoint(), None, None, 0.0)?;
+    if resumed.params != setup.params {
+        return Err(PatternsError::Case {
+            case,
+            message: format!(
+                "the checkpoint {} is of a run with other parameters; use another --out, or \
+                 remove {}",
+                dir.checkpoint().display(),
+                dir.0.display()
+            ),
+        });
+    }
+    let at = match &start {
+        Start::Resume { sim, .. } => sim.time().cycle,
+        Start::Fresh => 0,
+    };
+    log(&format!(
+        "case {case}: resuming at cycle {at} of {}",
+        setup.params.cycles
+    ));
+    Ok((resumed, start, length))
+}
+
+/// A finished case's files: its panels and its record (the run's error, if it stopped on
+/// one, instead).
+fn save_case(
+    dir: &CaseDir,
+    done: &plan::Executed,
+    record: CaseRecord,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<(), PatternsError> {
+    let case = record.case;
+    let err = |message: String| PatternsError::Case { case, message };
+    if let Some(e) = &done.summary.error {
         return Err(err(format!(
             "the run stopped at {} cycles: {e} (its last checkpoint is {})",
-            summary.cycles,
+            done.summary.cycles,
             dir.checkpoint().display()
         )));
     }
@@ -303,24 +334,17 @@ fn run_case(
         return Err(err("the run ended without its trajectory".into()));
     }
     if let Some(watch) = &done.patterns {
-        let panels = panels_of(watch, end);
+        let panels = panels_of(watch, record.settled_cycle + record.export_cycles);
         let text = serde_json::to_string(&panels).map_err(|e| err(e.to_string()))?;
         write_atomic(&dir.panels(), &text)?;
     }
-    let record = CaseRecord {
-        case,
-        wall_time_total_s: progress.total_wall_s(),
-        settled_cycle: end - export_cycles,
-        export_cycles,
-        summary,
-    };
     let text = serde_json::to_string_pretty(&record).map_err(|e| err(e.to_string()))?;
     write_atomic(&dir.summary(), &text)?;
     log(&format!(
         "case {case}: done, {} collisions in {:.0} s of wall time",
         record.summary.collisions, record.wall_time_total_s
     ));
-    Ok(true)
+    Ok(())
 }
 
 /// The montage's fields: the clearest phase of the window, in its last two whole cycles.

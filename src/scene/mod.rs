@@ -182,58 +182,7 @@ impl Setup {
 /// Build scene `info` from parameters `p` (validated here).
 pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError> {
     validate_common(p)?;
-    let mut p = p.clone();
-    match info.kind {
-        SceneKind::Single | SceneKind::Plate => {
-            if p.n != 1 {
-                return Err(out_of_range(
-                    "n",
-                    p.n,
-                    &format!("1 (scene `{}` has one ball)", info.name),
-                ));
-            }
-        }
-        SceneKind::Cooling => {
-            if p.gamma != 0.0 || p.frequency != 0.0 {
-                return Err(out_of_range(
-                    "gamma",
-                    p.gamma,
-                    "0 with frequency = 0 (the cooling box is not driven)",
-                ));
-            }
-            if let Some(phi) = p.packing_fraction {
-                let side = (p.n as f64 * PI / 6.0 / phi).cbrt();
-                p.box_width = side;
-                p.box_gap = Some(side);
-                p.box_height = side;
-            }
-        }
-        // The map model has no engine state; its world below is built from the (valid) box
-        // defaults and never simulated.
-        SceneKind::Monolayer | SceneKind::Layer | SceneKind::Map => {}
-    }
-    if p.case.is_some() && info.kind != SceneKind::Layer {
-        return Err(out_of_range(
-            "case",
-            format!("\"{}\"", p.case.map_or("", |c| c.name())),
-            "unset: `case` is a panel of the `layer` scene",
-        ));
-    }
-    if matches!(
-        info.kind,
-        SceneKind::Monolayer
-            | SceneKind::Single
-            | SceneKind::Plate
-            | SceneKind::Layer
-            | SceneKind::Map
-    ) && p.frequency <= 0.0
-    {
-        return Err(out_of_range(
-            "frequency",
-            p.frequency,
-            "> 0 (the box is driven; gamma = 0 gives a static box)",
-        ));
-    }
+    let p = scene_params(info, p)?;
     let units = Units::new(&p);
     let walls = match info.kind {
         SceneKind::Plate => Walls {
@@ -263,19 +212,91 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
     )?;
     check_grid(&world)?;
     let mut rng = SimRng::seed_from_u64(p.seed);
-    let initial = match info.kind {
+    let initial = initial_states(info.kind, &p, &units, &world, &mut rng)?;
+    // Drawn last, so that equal spheres leave the initial state's draws as they were.
+    let radii = radii(p.polydispersity, initial.len(), &mut rng);
+    Ok(Setup {
+        scene: info.name,
+        kind: info.kind,
+        params: p,
+        units,
+        world,
+        initial,
+        radii,
+    })
+}
+
+/// The keys that only some scenes accept, checked, and what a scene derives from its keys
+/// (the cooling box's side from its packing fraction).
+fn scene_params(info: &SceneInfo, p: &Params) -> Result<Params, ConfigError> {
+    let mut p = p.clone();
+    match info.kind {
+        SceneKind::Single | SceneKind::Plate => {
+            if p.n != 1 {
+                return Err(out_of_range(
+                    "n",
+                    p.n,
+                    &format!("1 (scene `{}` has one ball)", info.name),
+                ));
+            }
+        }
+        SceneKind::Cooling => {
+            if p.gamma != 0.0 || p.frequency != 0.0 {
+                return Err(out_of_range(
+                    "gamma",
+                    p.gamma,
+                    "0 with frequency = 0 (the cooling box is not driven)",
+                ));
+            }
+            if let Some(phi) = p.packing_fraction {
+                let side = (p.n as f64 * PI / 6.0 / phi).cbrt();
+                p.box_width = side;
+                p.box_gap = Some(side);
+                p.box_height = side;
+            }
+        }
+        // The map model has no engine state; its world is built from the (valid) box
+        // defaults and never simulated.
+        SceneKind::Monolayer | SceneKind::Layer | SceneKind::Map => {}
+    }
+    if p.case.is_some() && info.kind != SceneKind::Layer {
+        return Err(out_of_range(
+            "case",
+            format!("\"{}\"", p.case.map_or("", |c| c.name())),
+            "unset: `case` is a panel of the `layer` scene",
+        ));
+    }
+    if info.kind != SceneKind::Cooling && p.frequency <= 0.0 {
+        return Err(out_of_range(
+            "frequency",
+            p.frequency,
+            "> 0 (the box is driven; gamma = 0 gives a static box)",
+        ));
+    }
+    Ok(p)
+}
+
+/// The scene's initial state (positions, velocities, spins) in reduced units.
+fn initial_states(
+    kind: SceneKind,
+    p: &Params,
+    units: &Units,
+    world: &World,
+    rng: &mut SimRng,
+) -> Result<Vec<ParticleState>, ConfigError> {
+    Ok(match kind {
         SceneKind::Single | SceneKind::Plate => {
             let s = ParticleState {
                 r: DVec3::from_array(p.initial_position) / units.length,
                 v: DVec3::from_array(p.initial_velocity) / units.velocity(),
                 w: DVec3::from_array(p.initial_spin) * units.time,
             };
-            check_inside(&world, s.r)?;
+            check_inside(world, s.r)?;
             vec![s]
         }
         SceneKind::Monolayer => {
-            let positions = layered_lattice(&world, p.n, &mut rng)?;
-            let mut states = random_velocities(positions, &p, &units, &mut rng);
+            let positions = layered_lattice(world, p.n, rng)?;
+            let mut states = random_velocities(positions, p, units, rng);
             if world.container.gap <= 1.0 {
                 // A gap of exactly one diameter leaves no room across it: a ball with v_y != 0
                 // would bounce between the touching sidewalls at zero distance for ever. With
@@ -290,25 +311,14 @@ pub fn build(info: &'static SceneInfo, p: &Params) -> Result<Setup, ConfigError>
             states
         }
         SceneKind::Cooling => {
-            let positions = cubic_lattice(&world, p.n, &mut rng)?;
-            random_velocities(positions, &p, &units, &mut rng)
+            let positions = cubic_lattice(world, p.n, rng)?;
+            random_velocities(positions, p, units, rng)
         }
         SceneKind::Layer => {
-            let positions = layer::lattice(&world, p.n, &mut rng)?;
-            layer::velocities(positions, p.initial_speed / units.velocity(), &mut rng)
+            let positions = layer::lattice(world, p.n, rng)?;
+            layer::velocities(positions, p.initial_speed / units.velocity(), rng)
         }
         SceneKind::Map => Vec::new(),
-    };
-    // Drawn last, so that equal spheres leave the initial state's draws as they were.
-    let radii = radii(p.polydispersity, initial.len(), &mut rng);
-    Ok(Setup {
-        scene: info.name,
-        kind: info.kind,
-        params: p,
-        units,
-        world,
-        initial,
-        radii,
     })
 }
 
@@ -340,57 +350,12 @@ fn world_from(
     let (st, ct) = p.tilt_deg.to_radians().sin_cos();
     let (sa, ca) = p.tilt_azimuth_deg.to_radians().sin_cos();
     let gravity = -g_red * DVec3::new(st * ca, st * sa, ct);
-    let driven = p.frequency > 0.0 && p.gamma > 0.0;
-    let omega_si = TAU * p.frequency;
-    let (amp, omega) = if driven {
-        (
-            p.gamma * p.gravity / (omega_si * omega_si) / p.diameter,
-            omega_si * u.time,
-        )
-    } else {
-        (
-            0.0,
-            if p.frequency > 0.0 {
-                omega_si * u.time
-            } else {
-                0.0
-            },
-        )
-    };
-    let period = if p.frequency > 0.0 {
-        1.0 / (p.frequency * u.time)
-    } else {
-        1.0
-    };
+    let Oscillation { amp, omega, period } = oscillation(p, u);
     let gap = p.box_gap.unwrap_or(p.box_width);
     // The largest sphere (the radii drawn by `radii` round to at most this).
     let max_radius = radius_on_f32_grid(0.5 * (1.0 + p.polydispersity));
-    let d_max = 2.0 * max_radius;
-    if walls.sides && gap <= 1.0 && gravity.y != 0.0 {
-        return Err(out_of_range(
-            "tilt_azimuth_deg",
-            p.tilt_azimuth_deg,
-            "0 or 180 when box_gap = 1 (a ball pressed onto both sidewalls cannot be simulated)",
-        ));
-    }
-    if walls.lid && p.box_height <= d_max + 2.0 * amp {
-        return Err(out_of_range(
-            "box_height",
-            p.box_height,
-            &format!(
-                "> {:.4} diameters (the largest diameter + 2 A/d)",
-                d_max + 2.0 * amp
-            ),
-        ));
-    }
-    let v_scale = (g_red * 1.0).sqrt();
-    let restitution = |e: f64| Restitution {
-        e_min: e,
-        law: p.restitution_law,
-        v_scale,
-    };
-    let e_wall = p.restitution_wall.unwrap_or(p.restitution);
-    let beta_wall = p.beta0_wall.unwrap_or(p.beta0);
+    check_room(p, walls, gap, gravity, 2.0 * max_radius, amp)?;
+    let (ball, wall, bottom) = materials(p, g_red);
     Ok(World {
         max_radius,
         mass_law: p.mass_law,
@@ -404,21 +369,9 @@ fn world_from(
             omega,
             drive,
         },
-        ball: Material {
-            restitution: restitution(p.restitution),
-            mu: p.mu_ball,
-            beta0: p.beta0,
-        },
-        wall: Material {
-            restitution: restitution(e_wall),
-            mu: p.mu_wall,
-            beta0: beta_wall,
-        },
-        bottom: Material {
-            restitution: restitution(e_wall),
-            mu: p.mu_bottom.unwrap_or(p.mu_wall),
-            beta0: beta_wall,
-        },
+        ball,
+        wall,
+        bottom,
         tc: TcModel {
             tc: p.tc / u.time,
             scope: p.tc_scope,
@@ -442,6 +395,94 @@ fn world_from(
         particle_order: p.particle_order,
         period,
     })
+}
+
+/// The drive in reduced units: amplitude (d), angular frequency and period (time units).
+struct Oscillation {
+    amp: f64,
+    omega: f64,
+    period: f64,
+}
+
+fn oscillation(p: &Params, u: &Units) -> Oscillation {
+    let omega_si = TAU * p.frequency;
+    let driven = p.frequency > 0.0 && p.gamma > 0.0;
+    Oscillation {
+        amp: if driven {
+            p.gamma * p.gravity / (omega_si * omega_si) / p.diameter
+        } else {
+            0.0
+        },
+        omega: if p.frequency > 0.0 {
+            omega_si * u.time
+        } else {
+            0.0
+        },
+        period: if p.frequency > 0.0 {
+            1.0 / (p.frequency * u.time)
+        } else {
+            1.0
+        },
+    }
+}
+
+/// Room for the largest sphere (diameter `d_max`) between the walls the box has.
+fn check_room(
+    p: &Params,
+    walls: Walls,
+    gap: f64,
+    gravity: DVec3,
+    d_max: f64,
+    amp: f64,
+) -> Result<(), ConfigError> {
+    if walls.sides && gap <= 1.0 && gravity.y != 0.0 {
+        return Err(out_of_range(
+            "tilt_azimuth_deg",
+            p.tilt_azimuth_deg,
+            "0 or 180 when box_gap = 1 (a ball pressed onto both sidewalls cannot be simulated)",
+        ));
+    }
+    if walls.lid && p.box_height <= d_max + 2.0 * amp {
+        return Err(out_of_range(
+            "box_height",
+            p.box_height,
+            &format!(
+                "> {:.4} diameters (the largest diameter + 2 A/d)",
+                d_max + 2.0 * amp
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The ball-ball, ball-wall and ball-bottom materials (restitution laws scaled by sqrt(g d),
+/// `g_red` being g in reduced units).
+fn materials(p: &Params, g_red: f64) -> (Material, Material, Material) {
+    let v_scale = g_red.sqrt();
+    let restitution = |e: f64| Restitution {
+        e_min: e,
+        law: p.restitution_law,
+        v_scale,
+    };
+    let e_wall = p.restitution_wall.unwrap_or(p.restitution);
+    let beta_wall = p.beta0_wall.unwrap_or(p.beta0);
+    (
+        Material {
+            restitution: restitution(p.restitution),
+            mu: p.mu_ball,
+            beta0: p.beta0,
+        },
+        Material {
+            restitution: restitution(e_wall),
+            mu: p.mu_wall,
+            beta0: beta_wall,
+        },
+        Material {
+            restitution: restitution(e_wall),
+            mu: p.mu_bottom.unwrap_or(p.mu_wall),
+            beta0: beta_wall,
+        },
+    )
 }
 
 fn check_inside(world: &World, r: DVec3) -> Result<(), ConfigError> {

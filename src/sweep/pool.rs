@@ -162,7 +162,6 @@ pub fn run_sweep(
     } else {
         cores.min(mine.len()).max(1)
     };
-    let map_threads = if is_map { cores } else { 1 };
     progress(&format!(
         "sweep {}: {} of {} runs{} on {jobs} job(s) into {}",
         spec.scene,
@@ -174,71 +173,29 @@ pub fn run_sweep(
         )),
         dir.display()
     ));
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let texts: Mutex<Vec<(usize, String)>> = Mutex::new(Vec::new());
-    let first_error: Mutex<Option<SweepError>> = Mutex::new(None);
-    let interrupted = AtomicBool::new(false);
-    let stop = exec.stop.clone();
+    let pool = Pool {
+        spec,
+        dir,
+        mine: &mine,
+        map_threads: if is_map { cores } else { 1 },
+        stop: exec.stop.clone(),
+        progress,
+        next: AtomicUsize::new(0),
+        done: AtomicUsize::new(0),
+        texts: Mutex::new(Vec::new()),
+        first_error: Mutex::new(None),
+        interrupted: AtomicBool::new(false),
+    };
     std::thread::scope(|s| {
         for _ in 0..jobs {
-            s.spawn(|| loop {
-                if stop.load(Ordering::Relaxed) {
-                    interrupted.store(true, Ordering::Relaxed);
-                    return;
-                }
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(r) = mine.get(k) else { return };
-                let outcome = execute_run(r, spec, &stop, map_threads).and_then(|(rec, int)| {
-                    let text = serde_json::to_string(&rec)
-                        .map_err(|e| SweepError::Invalid(e.to_string()))?;
-                    if int {
-                        let p = dir
-                            .join("runs")
-                            .join(format!("partial-{:05}.json", r.index));
-                        write_file(&p, &text)?;
-                        return Ok(None);
-                    }
-                    write_file(&run_file(dir, r.index), &text)?;
-                    Ok(Some((rec, text)))
-                });
-                match outcome {
-                    Ok(Some((rec, text))) => {
-                        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-                        let eps = rec.summary.as_ref().map_or(String::new(), |s| {
-                            format!(", {:.2e} collisions/s", s.events_per_second)
-                        });
-                        progress(&format!(
-                            "[{n}/{}] run {} {} done in {:.1} s{eps}",
-                            mine.len(),
-                            r.index,
-                            r.label(),
-                            rec.wall_time_s
-                        ));
-                        if let Ok(mut t) = texts.lock() {
-                            t.push((r.index, text));
-                        }
-                    }
-                    Ok(None) => {
-                        interrupted.store(true, Ordering::Relaxed);
-                        progress(&format!("run {} {} interrupted", r.index, r.label()));
-                    }
-                    Err(e) => {
-                        // Stop the others: the sweep is incomplete anyway.
-                        stop.store(true, Ordering::Relaxed);
-                        if let Ok(mut f) = first_error.lock() {
-                            f.get_or_insert(e);
-                        }
-                        return;
-                    }
-                }
-            });
+            s.spawn(|| pool.work());
         }
     });
-    if let Some(e) = first_error.into_inner().ok().flatten() {
+    let interrupted = pool.interrupted.load(Ordering::Relaxed);
+    if let Some(e) = pool.first_error.into_inner().ok().flatten() {
         return Err(e);
     }
-    let mut texts = texts.into_inner().unwrap_or_default();
+    let mut texts = pool.texts.into_inner().unwrap_or_default();
     texts.sort_by_key(|(i, _)| *i);
     let records = texts
         .iter()
@@ -253,8 +210,85 @@ pub fn run_sweep(
         manifest,
         records,
         not_finished,
-        interrupted: interrupted.load(Ordering::Relaxed),
+        interrupted,
         table,
         wall_time_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// What the workers of a sweep share: the runs to take in turn, and what they leave.
+struct Pool<'a> {
+    spec: &'a SweepSpec,
+    dir: &'a Path,
+    mine: &'a [&'a PlannedRun],
+    map_threads: usize,
+    stop: Arc<AtomicBool>,
+    progress: &'a Progress<'a>,
+    next: AtomicUsize,
+    done: AtomicUsize,
+    /// Each finished run's record as written, by run index.
+    texts: Mutex<Vec<(usize, String)>>,
+    first_error: Mutex<Option<SweepError>>,
+    interrupted: AtomicBool,
+}
+
+impl Pool<'_> {
+    /// One worker: the next run not taken, until none is left, an interrupt or an error.
+    fn work(&self) {
+        loop {
+            if self.stop.load(Ordering::Relaxed) {
+                self.interrupted.store(true, Ordering::Relaxed);
+                return;
+            }
+            let k = self.next.fetch_add(1, Ordering::Relaxed);
+            let Some(r) = self.mine.get(k) else { return };
+            match self.run_one(r) {
+                Ok(Some((rec, text))) => {
+                    let n = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+                    let eps = rec.summary.as_ref().map_or(String::new(), |s| {
+                        format!(", {:.2e} collisions/s", s.events_per_second)
+                    });
+                    (self.progress)(&format!(
+                        "[{n}/{}] run {} {} done in {:.1} s{eps}",
+                        self.mine.len(),
+                        r.index,
+                        r.label(),
+                        rec.wall_time_s
+                    ));
+                    if let Ok(mut t) = self.texts.lock() {
+                        t.push((r.index, text));
+                    }
+                }
+                Ok(None) => {
+                    self.interrupted.store(true, Ordering::Relaxed);
+                    (self.progress)(&format!("run {} {} interrupted", r.index, r.label()));
+                }
+                Err(e) => {
+                    // Stop the others: the sweep is incomplete anyway.
+                    self.stop.store(true, Ordering::Relaxed);
+                    if let Ok(mut f) = self.first_error.lock() {
+                        f.get_or_insert(e);
+                    }
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Run `r` and write its record: the finished record and its text, or `None` for an
+    /// interrupted run (its partial record written apart).
+    fn run_one(&self, r: &PlannedRun) -> Result<Option<(RunRecord, String)>, SweepError> {
+        let (rec, interrupted) = execute_run(r, self.spec, &self.stop, self.map_threads)?;
+        let text = serde_json::to_string(&rec).map_err(|e| SweepError::Invalid(e.to_string()))?;
+        if interrupted {
+            let p = self
+                .dir
+                .join("runs")
+                .join(format!("partial-{:05}.json", r.index));
+            write_file(&p, &text)?;
+            return Ok(None);
+        }
+        write_file(&run_file(self.dir, r.index), &text)?;
+        Ok(Some((rec, text)))
+    }
 }

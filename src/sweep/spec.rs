@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::{SweepError, VARIANT_KEY};
 use crate::config::parse_set;
 use crate::plan::RunLength;
-use crate::scene::{self, SceneKind, Setup};
+use crate::scene::{self, SceneInfo, SceneKind, Setup};
 
 /// A named group of overrides, applied after the fixed ones and before the varied keys.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -158,15 +158,49 @@ fn label(values: &[(String, toml::Value)], seed: u64) -> String {
 /// Plan every run of the sweep (all shards), validating each before anything runs.
 pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
     let info = scene::find(&spec.scene)?;
-    let mut seen = Vec::new();
-    for v in &spec.vary {
+    check_vary(spec)?;
+    if spec.blocks == 0 {
+        return Err(SweepError::Invalid("--blocks: must be at least 1".into()));
+    }
+    let fixed: toml::Table = spec
+        .set
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    let defaults = (info.defaults)().with_overrides(&fixed)?;
+    let seeds = if spec.seeds.is_empty() {
+        vec![defaults.seed]
+    } else {
+        spec.seeds.clone()
+    };
+    check_seeds(&seeds)?;
+    if info.kind == SceneKind::Map && (spec.cycles.is_some() || spec.duration.is_some()) {
+        return Err(SweepError::Invalid(
+            "--cycles/--duration: the map scene's length is `iterations` (use --set iterations=N or --vary iterations=...)".into(),
+        ));
+    }
+    check_variants(spec)?;
+    let points = points(spec);
+    let mut runs = Vec::with_capacity(points.len() * seeds.len());
+    for (point, values) in points.into_iter().enumerate() {
+        for &seed in &seeds {
+            let run = planned_run(spec, info, &fixed, runs.len(), (point, &values), seed)?;
+            runs.push(run);
+        }
+    }
+    Ok(runs)
+}
+
+/// Each varied key once, not the seed, with values.
+fn check_vary(spec: &SweepSpec) -> Result<(), SweepError> {
+    for (i, v) in spec.vary.iter().enumerate() {
         if v.key == "seed" {
             return Err(SweepError::Vary {
                 key: v.key.clone(),
                 message: "use --seeds to vary the seed".into(),
             });
         }
-        if seen.contains(&v.key) {
+        if spec.vary[..i].iter().any(|w| w.key == v.key) {
             return Err(SweepError::Vary {
                 key: v.key.clone(),
                 message: "given twice".into(),
@@ -175,21 +209,12 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
         if v.values.is_empty() {
             return Err(SweepError::VarySyntax(v.key.clone()));
         }
-        seen.push(v.key.clone());
     }
-    if spec.blocks == 0 {
-        return Err(SweepError::Invalid("--blocks: must be at least 1".into()));
-    }
-    let mut fixed = toml::Table::new();
-    for (k, v) in &spec.set {
-        fixed.insert(k.clone(), v.clone());
-    }
-    let defaults = (info.defaults)().with_overrides(&fixed)?;
-    let seeds = if spec.seeds.is_empty() {
-        vec![defaults.seed]
-    } else {
-        spec.seeds.clone()
-    };
+    Ok(())
+}
+
+/// Seeds distinct, and each fits the TOML integer it is stored as.
+fn check_seeds(seeds: &[u64]) -> Result<(), SweepError> {
     for (i, s) in seeds.iter().enumerate() {
         if seeds[..i].contains(s) {
             return Err(SweepError::Seeds(format!("seed {s} is given twice")));
@@ -198,12 +223,11 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
             return Err(SweepError::Seeds(format!("seed {s} is above {}", i64::MAX)));
         }
     }
-    let is_map = info.kind == SceneKind::Map;
-    if is_map && (spec.cycles.is_some() || spec.duration.is_some()) {
-        return Err(SweepError::Invalid(
-            "--cycles/--duration: the map scene's length is `iterations` (use --set iterations=N or --vary iterations=...)".into(),
-        ));
-    }
+    Ok(())
+}
+
+/// Variants named once each, setting no varied key.
+fn check_variants(spec: &SweepSpec) -> Result<(), SweepError> {
     for (i, v) in spec.variants.iter().enumerate() {
         if spec.variants[..i].iter().any(|w| w.name == v.name) {
             return Err(SweepError::Invalid(format!(
@@ -222,7 +246,11 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
             });
         }
     }
-    // Cartesian product, variants first, then the first key slowest.
+    Ok(())
+}
+
+/// The sweep's points: the Cartesian product, variants first, then the first key slowest.
+fn points(spec: &SweepSpec) -> Vec<Vec<(String, toml::Value)>> {
     let mut points: Vec<Vec<(String, toml::Value)>> = if spec.variants.is_empty() {
         vec![Vec::new()]
     } else {
@@ -242,77 +270,69 @@ pub fn plan(spec: &SweepSpec) -> Result<Vec<PlannedRun>, SweepError> {
         }
         points = next;
     }
-    let mut runs = Vec::with_capacity(points.len() * seeds.len());
-    for (point, values) in points.into_iter().enumerate() {
-        for &seed in &seeds {
-            let index = runs.len();
-            let mut t = fixed.clone();
-            for (k, v) in &values {
-                if k == VARIANT_KEY {
-                    let name = v.as_str().unwrap_or_default();
-                    for (vk, vv) in spec
-                        .variants
-                        .iter()
-                        .filter(|w| w.name == name)
-                        .flat_map(|w| &w.set)
-                    {
-                        t.insert(vk.clone(), vv.clone());
-                    }
-                } else {
-                    t.insert(k.clone(), v.clone());
-                }
+    points
+}
+
+/// Run `index` of the sweep: point `point` (its values) with `seed`, built and checked.
+fn planned_run(
+    spec: &SweepSpec,
+    info: &'static SceneInfo,
+    fixed: &toml::Table,
+    index: usize,
+    (point, values): (usize, &[(String, toml::Value)]),
+    seed: u64,
+) -> Result<PlannedRun, SweepError> {
+    let mut t = fixed.clone();
+    for (k, v) in values {
+        if k == VARIANT_KEY {
+            let name = v.as_str().unwrap_or_default();
+            for (vk, vv) in spec
+                .variants
+                .iter()
+                .filter(|w| w.name == name)
+                .flat_map(|w| &w.set)
+            {
+                t.insert(vk.clone(), vv.clone());
             }
-            // Checked above to fit an i64.
-            t.insert("seed".into(), toml::Value::Integer(seed as i64));
-            let lbl = label(&values, seed);
-            let params = (info.defaults)()
-                .with_overrides(&t)
-                .map_err(|e| SweepError::Run {
-                    index,
-                    label: lbl.clone(),
-                    message: e.to_string(),
-                })?;
-            let setup = scene::build(info, &params).map_err(|e| SweepError::Run {
-                index,
-                label: lbl.clone(),
-                message: e.to_string(),
-            })?;
-            let (duration_s, cycles, length) = if is_map {
-                (0.0, 0, None)
-            } else {
-                let length =
-                    RunLength::from_flags(spec.cycles, spec.duration, &setup).map_err(|e| {
-                        SweepError::Run {
-                            index,
-                            label: lbl.clone(),
-                            message: e.to_string(),
-                        }
-                    })?;
-                let d = length.seconds(setup.params.frequency);
-                let c = length.cycles(setup.params.frequency);
-                if setup.params.frequency > 0.0 && c <= setup.params.warmup_cycles {
-                    return Err(SweepError::Run {
-                        index,
-                        label: lbl,
-                        message: format!(
-                            "the run has {c} cycles, not more than warmup_cycles = {}: nothing would be measured",
-                            setup.params.warmup_cycles
-                        ),
-                    });
-                }
-                (d, c, Some(length))
-            };
-            runs.push(PlannedRun {
-                index,
-                point,
-                values: values.clone(),
-                seed,
-                setup,
-                duration_s,
-                length,
-                cycles,
-            });
+        } else {
+            t.insert(k.clone(), v.clone());
         }
     }
-    Ok(runs)
+    // Checked by `check_seeds` to fit an i64.
+    t.insert("seed".into(), toml::Value::Integer(seed as i64));
+    let lbl = label(values, seed);
+    let failed = |message: String| SweepError::Run {
+        index,
+        label: lbl.clone(),
+        message,
+    };
+    let params = (info.defaults)()
+        .with_overrides(&t)
+        .map_err(|e| failed(e.to_string()))?;
+    let setup = scene::build(info, &params).map_err(|e| failed(e.to_string()))?;
+    let (duration_s, cycles, length) = if info.kind == SceneKind::Map {
+        (0.0, 0, None)
+    } else {
+        let length = RunLength::from_flags(spec.cycles, spec.duration, &setup)
+            .map_err(|e| failed(e.to_string()))?;
+        let d = length.seconds(setup.params.frequency);
+        let c = length.cycles(setup.params.frequency);
+        if setup.params.frequency > 0.0 && c <= setup.params.warmup_cycles {
+            return Err(failed(format!(
+                "the run has {c} cycles, not more than warmup_cycles = {}: nothing would be measured",
+                setup.params.warmup_cycles
+            )));
+        }
+        (d, c, Some(length))
+    };
+    Ok(PlannedRun {
+        index,
+        point,
+        values: values.to_vec(),
+        seed,
+        setup,
+        duration_s,
+        length,
+        cycles,
+    })
 }
