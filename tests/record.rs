@@ -221,6 +221,21 @@ fn single_particle_recording_matches_the_simulator() {
 }
 
 #[test]
+fn cooling_histograms_get_their_reference_once_with_their_first_samples() {
+    // The cooling box counts every ball from the start (no warm-up), and its box is at rest:
+    // its centre is static, not a row per frame.
+    let (out, summary, _, _) = record("cooling", 0.05, 200.0, 0, None);
+    assert_eq!(summary.error, None);
+    let rec = Recording::open(&out).unwrap();
+    assert!(rec.rows("histograms/vx") >= 1);
+    for e in ["histograms/vx/gaussian", "histograms/vz/gaussian"] {
+        assert_eq!(rec.rows(e), 1, "{e}");
+    }
+    assert_eq!(rec.rows("box/container"), 0, "a box at rest is logged statically");
+    let _ = std::fs::remove_file(out);
+}
+
+#[test]
 fn monolayer_recording_matches_the_simulator() {
     let cycles = 20.0;
     let duration = cycles / 50.0;
@@ -255,6 +270,12 @@ fn monolayer_recording_matches_the_simulator() {
 
     // Events read back in time order, with partners exactly for ball-ball rows.
     let rec = Recording::open(&out).unwrap();
+    // 20 cycles are all warm-up (100 cycles): the histograms are empty, and their Gaussian
+    // reference is not drawn over empty bars.
+    assert!(rec.rows("histograms/vx") > 0);
+    for e in ["histograms/vx/gaussian", "histograms/vz/gaussian"] {
+        assert_eq!(rec.rows(e), 0, "{e} drawn before any sample");
+    }
     let events = rec.events().unwrap();
     assert_eq!(events.len() as u64, summary.collisions);
     assert!(events.windows(2).all(|w| w[0].t <= w[1].t));

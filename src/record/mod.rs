@@ -19,7 +19,7 @@
 //!   every [`SPIN_EVERY`] frames (arrows repeat the centres, so at every frame they would cost
 //!   more than the positions themselves).
 //! - `box/container`: the box (or, for the plate scene, the plate) centred at z_box(t) = A sin(ωt)
-//!   at every frame; size and look static.
+//!   at every frame; size and look static (and the centre too when A = 0: the cooling box).
 //! - `events/collisions`: one row per collision (never dropped), sent in columns of up to
 //!   [`EVENT_BATCH`] rows: Points3D at the contact point with `class_ids` = kind
 //!   ([`CollisionKind::index`]: 0 ball_ball, 1 ball_sidewall, 2 ball_endwall, 3 ball_bottom,
@@ -29,7 +29,8 @@
 //! - `histograms/vx`, `histograms/vz`: BarCharts of the density of v/σ in the measurement band
 //!   (the cooling box: every ball), accumulated over the frames from `warmup_cycles` on, every
 //!   [`HISTOGRAM_INTERVAL_S`] of simulated time; `histograms/vx/gaussian` and
-//!   `histograms/vz/gaussian` the Gaussian of the same σ (static), `histograms/stats` a text of
+//!   `histograms/vz/gaussian` the Gaussian of the same σ (logged once, with the first samples),
+//!   `histograms/stats` a text of
 //!   the samples, σ and what is counted.
 //! - `box/band`: the measurement band across the box (scenes with a band).
 //! - single-particle scenes: `box/track`, a Transform3D at the ball's centre at every frame (the

@@ -222,18 +222,26 @@ pub(super) fn layer_layout(world: &World, length: f64) -> Node {
                         &format!("/{}", paths::HEIGHT),
                         &["$origin/**"],
                     ),
-                    view(
-                        "TimeSeries",
-                        "Pattern: contrast and dominant wavelength (d)",
-                        &format!("/{}", paths::PATTERN),
-                        &["$origin/contrast", "$origin/wavelength"],
-                    )
-                    .with_property("PlotLegend", legend(Corner2D::LeftTop)),
+                    // Contrast (a fraction of d) and wavelength (about 10-30 d) apart: on one
+                    // axis the contrast would be a flat line at zero. Each view one series,
+                    // named in its title.
+                    horizontal(
+                        vec![
+                            pattern_series("Pattern contrast (d)", "contrast"),
+                            pattern_series("Dominant wavelength (d)", "wavelength"),
+                        ],
+                        &[1.0, 1.0],
+                    ),
                     view(
                         "TimeSeries",
                         "Pattern: angular orders Q2 (stripes), Q4 (squares), Q6 (hexagons)",
                         &format!("/{}", paths::PATTERN),
                         &["$origin/q2", "$origin/q4", "$origin/q6"],
+                    )
+                    // The orders lie in [0, 1]: the legend sits in the room above.
+                    .with_property(
+                        "ScalarAxis",
+                        ScalarAxis::new().with_range(Range1D::new(0.0, 1.4)),
                     )
                     .with_property("PlotLegend", legend(Corner2D::LeftTop)),
                 ],
@@ -243,6 +251,17 @@ pub(super) fn layer_layout(world: &World, length: f64) -> Node {
         ],
         &[1.0, 1.1],
     )
+}
+
+/// One pattern metric against time, its name in the title.
+fn pattern_series(title: &str, series: &str) -> Node {
+    view(
+        "TimeSeries",
+        title,
+        &format!("/{}", paths::PATTERN),
+        &[&format!("$origin/{series}")],
+    )
+    .with_property("PlotLegend", no_legend())
 }
 
 /// Every framed 3D view of a layout, with its name, what it frames and the size of its tile.

@@ -20,13 +20,13 @@ use std::time::Duration;
 use glam::DVec3;
 use rerun::external::re_sdk_types::blueprint::archetypes::{
     ContainerBlueprint, EyeControls3D, LineGrid3D, NearClipPlane, PanelBlueprint, PlotLegend,
-    TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint,
+    ScalarAxis, TimePanelBlueprint, ViewBlueprint, ViewContents, ViewportBlueprint,
 };
 use rerun::external::re_sdk_types::blueprint::components::{
     AutoLayout, AutoViews, ColumnShare, ContainerKind, Corner2D, Eye3DKind, IncludedContent,
     PanelState, QueryExpression, RootContainer, RowShare, TimelineName, ViewClass,
 };
-use rerun::external::re_sdk_types::components::{Name, Position3D, Vector3D};
+use rerun::external::re_sdk_types::components::{Name, Position3D, Range1D, Vector3D};
 use rerun::external::re_sdk_types::datatypes::{Bool, Float32, Uuid};
 use rerun::log::LogMsg;
 use rerun::{AsComponents, RecordingStream, RecordingStreamBuilder};

@@ -150,6 +150,10 @@ impl Logger {
                 )?],
             ))?;
         }
+        if c.amp == 0.0 {
+            // At rest: its centre is static (`log_static`).
+            return Ok(z_box);
+        }
         let centres = z_box
             .iter()
             .flat_map(|&z| self.container_centre((z * len) as f32))
@@ -352,11 +356,22 @@ impl Logger {
 
     /// Log the densities of v_x/σ_x and v_z/σ_z at `t_s`, σ² = <v²> over all samples so far,
     /// and what they count.
-    pub(super) fn histograms(&self, t_s: f64) -> LogResult {
-        let rec = self.rec()?;
+    pub(super) fn histograms(&mut self, t_s: f64) -> LogResult {
+        let rec = self.rec()?.clone();
         rec.set_duration_secs(TIMELINE, t_s);
-        for (path, samples) in [(paths::HIST_VX, &self.vx), (paths::HIST_VZ, &self.vz)] {
+        for (k, (path, gauss, samples)) in [
+            (paths::HIST_VX, paths::HIST_VX_GAUSS, &self.vx),
+            (paths::HIST_VZ, paths::HIST_VZ_GAUSS, &self.vz),
+        ]
+        .into_iter()
+        .enumerate()
+        {
             rr(rec.log(path, &BarChart::new(samples.density())))?;
+            // The reference appears with the first samples, once (it never changes).
+            if !self.gaussian_shown[k] && samples.sigma().is_some() {
+                rr(rec.log(gauss, &BarChart::new(gaussian_stems())))?;
+                self.gaussian_shown[k] = true;
+            }
         }
         rr(rec.log(
             paths::HIST_STATS,
@@ -391,6 +406,14 @@ impl Logger {
             stat("z", &self.vz),
         )
     }
+}
+
+/// The Gaussian exp(-x²/2)/√(2π) at the histograms' bin edges, where its stems stand.
+fn gaussian_stems() -> Vec<f64> {
+    (0..=HIST_BINS)
+        .map(|b| HIST_LO + b as f64 * HIST_WIDTH)
+        .map(|x| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt())
+        .collect()
 }
 
 /// A column of 3-vectors (positions, vectors, centres) from flat x, y, z values, without copying.

@@ -254,6 +254,8 @@ struct Logger {
     colours: Vec<u32>,
     vx: BandHistogram,
     vz: BandHistogram,
+    /// Whether the Gaussian reference of `vx`, `vz` is logged (with their first samples).
+    gaussian_shown: [bool; 2],
     events_logged: u64,
     frames_logged: u64,
     /// Time of the last frame logged, s.
@@ -351,6 +353,7 @@ impl Logger {
                 .map(|k| speed_color(k as f32 / (SPEED_COLOURS - 1) as f32).0 .0)
                 .collect(),
             vx: BandHistogram::default(),
+            gaussian_shown: [false; 2],
             vz: BandHistogram::default(),
             events_logged: 0,
             frames_logged: 0,

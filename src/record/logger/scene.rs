@@ -51,17 +51,21 @@ impl Logger {
             paths::EVENTS,
             &Points3D::update_fields().with_radii([self.radius * 0.3]),
         ))?;
-        rr(rec.log_static(
-            paths::CONTAINER,
-            &Boxes3D::update_fields()
-                .with_half_sizes([self.container_half_size()])
-                .with_fill_mode(if self.plate {
-                    FillMode::Solid
-                } else {
-                    FillMode::MajorWireframe
-                })
-                .with_colors([Color::from_rgb(160, 160, 160)]),
-        ))?;
+        // A box that does not move (the cooling box) is drawn once with its centre; a driven
+        // one gets its centre at every frame.
+        let container = Boxes3D::update_fields()
+            .with_half_sizes([self.container_half_size()])
+            .with_fill_mode(if self.plate {
+                FillMode::Solid
+            } else {
+                FillMode::MajorWireframe
+            })
+            .with_colors([Color::from_rgb(160, 160, 160)]);
+        let container = match self.container.amp == 0.0 {
+            true => container.with_centers([self.container_centre(0.0)]),
+            false => container,
+        };
+        rr(rec.log_static(paths::CONTAINER, &container))?;
         if let Some(layer) = &self.layer {
             // The box and lid at rest (drawn once, here); the plate moves.
             let [w, g, _] = self.size;
@@ -101,7 +105,7 @@ impl Logger {
         Ok(())
     }
 
-    /// The live histograms' bars and the stems of their Gaussian reference, which never move.
+    /// The live histograms' bars and the stems of their Gaussian reference: where they stand.
     fn static_histograms(&self, rec: &RecordingStream) -> LogResult {
         // The bars' positions and widths never change: once, statically.
         let centres: Vec<f64> = (0..HIST_BINS)
@@ -111,10 +115,6 @@ impl Logger {
         // visible wherever the histogram is above or below its reference.
         let edges: Vec<f64> = (0..=HIST_BINS)
             .map(|b| HIST_LO + b as f64 * HIST_WIDTH)
-            .collect();
-        let gaussian: Vec<f64> = edges
-            .iter()
-            .map(|x| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt())
             .collect();
         for (path, gauss) in [
             (paths::HIST_VX, paths::HIST_VX_GAUSS),
@@ -127,9 +127,11 @@ impl Logger {
                     .with_widths(std::iter::repeat_n((0.7 * HIST_WIDTH) as f32, HIST_BINS))
                     .with_color(HIST_COLOR),
             ))?;
+            // Its values come with the histogram's first samples (a reference curve over
+            // empty bars would read as a result).
             rr(rec.log_static(
                 gauss,
-                &BarChart::new(gaussian.clone())
+                &BarChart::update_fields()
                     .with_abscissa(edges.clone())
                     .with_widths(std::iter::repeat_n(
                         (0.25 * HIST_WIDTH) as f32,
@@ -261,10 +263,10 @@ pub(super) fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> S
          All positions in metres, velocities in m/s, spins in rad/s, timeline `sim_time` in \
          seconds. Time unit of the engine sqrt(d/g) = {tu:.6e} s.\n\n\
          - `box/balls`: ball centres, radius d/2, coloured by speed (blue 0 → red ≥ {v_ref:.4} \
-         m/s, the plate's peak speed A·ω when driven); `velocity`: each ball's velocity [m/s].\n\
+         m/s{speed_ref}); `velocity`: each ball's velocity [m/s].\n\
          - `box/spins`: spin arrows, length (d/2)·|ω|/ω_ref, ω_ref = {w_ref:.4e} rad/s, every \
          {spin_every} frames.\n\
-         - `box/container`: the container at z_box(t) = A sin(ωt), A = {amp:.4e} m.\n\
+         - `box/container`: {container}.\n\
          - `events/collisions`: one row per collision, each at its own nanosecond of `sim_time` \
          (a collision that would share the nanosecond of the previous one is placed 1 ns later; \
          `t` is exact): contact point, `class_ids` = kind ({kinds}), `t` [s], `i`, `j` (empty \
@@ -289,7 +291,10 @@ pub(super) fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> S
         tu = u.time,
         w_ref = v_ref / (setup.world.max_radius * u.length),
         spin_every = SPIN_EVERY,
-        amp = setup.world.container.amp * u.length,
+        container = match setup.world.container.amp * u.length {
+            0.0 => "the box, at rest".to_string(),
+            amp => format!("the container at z_box(t) = A sin(ωt), A = {amp:.4e} m"),
+        },
         region = if setup.kind == SceneKind::Cooling {
             "every ball (the box has no gravity and no band)".to_string()
         } else {
@@ -302,6 +307,11 @@ pub(super) fn description(setup: &Setup, v_ref: f64, frames: FrameSchedule) -> S
             "(no warm-up)".to_string()
         } else {
             format!("from cycle {} on (the warm-up excluded)", p.warmup_cycles)
+        },
+        speed_ref = if setup.world.container.driven() {
+            ", the plate's peak speed A·ω"
+        } else {
+            ", three times the initial rms speed"
         },
         kinds = kinds.join(", "),
         toml = wrap_toml(&p.to_toml_documented(setup.scene), TOML_WIDTH),
