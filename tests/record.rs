@@ -231,7 +231,11 @@ fn cooling_histograms_get_their_reference_once_with_their_first_samples() {
     for e in ["histograms/vx/gaussian", "histograms/vz/gaussian"] {
         assert_eq!(rec.rows(e), 1, "{e}");
     }
-    assert_eq!(rec.rows("box/container"), 0, "a box at rest is logged statically");
+    assert_eq!(
+        rec.rows("box/container"),
+        0,
+        "a box at rest is logged statically"
+    );
     let _ = std::fs::remove_file(out);
 }
 

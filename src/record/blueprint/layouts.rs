@@ -51,10 +51,18 @@ pub(super) fn text_tabs() -> Node {
 }
 
 pub(super) fn ball_series(name: &str, entities: &[&str], corner: Corner2D) -> Node {
+    ball_view(name, entities).with_property("PlotLegend", legend(corner))
+}
+
+fn ball_view(name: &str, entities: &[&str]) -> Node {
     let contents: Vec<String> = entities.iter().map(|e| format!("$origin/{e}")).collect();
     let refs: Vec<&str> = contents.iter().map(String::as_str).collect();
     view("TimeSeries", name, &format!("/{}", paths::BALL), &refs)
-        .with_property("PlotLegend", legend(corner))
+}
+
+/// [`ball_series`] without a legend: the title names the curves and their colours.
+fn keyed_series(name: &str, entities: &[&str]) -> Node {
+    ball_view(name, entities).with_property("PlotLegend", no_legend())
 }
 
 pub(super) fn counts_view() -> Node {
@@ -110,8 +118,13 @@ pub(super) fn layout(kind: SceneKind, world: &World, length: f64, ball: &FirstBa
                             &["vx", "collisions/**"],
                             Corner2D::RightTop,
                         ),
-                        ball_series("v_y, v_z", &["vy", "vz"], Corner2D::RightTop),
-                        ball_series("spin", &["spin_x", "spin_y", "spin_z"], Corner2D::RightTop),
+                        // These curves fill their plots from edge to edge (v_z's sawtooth,
+                        // the spins' steps): no legend over them, the colours in the title.
+                        keyed_series("v_y (green), v_z (blue) [m/s]", &["vy", "vz"]),
+                        keyed_series(
+                            "spin ω_x (red), ω_y (green), ω_z (blue) [rad/s]",
+                            &["spin_x", "spin_y", "spin_z"],
+                        ),
                         text_tabs(),
                     ],
                     &[3.0, 2.0, 2.0, 1.8],
@@ -143,7 +156,7 @@ pub(super) fn layout(kind: SceneKind, world: &World, length: f64, ball: &FirstBa
                             // The ball starts on the plate: the top left stays clear longest.
                             Corner2D::LeftTop,
                         ),
-                        ball_series("v_z", &["vz"], Corner2D::RightTop),
+                        keyed_series("v_z [m/s]", &["vz"]),
                         text_tabs(),
                     ],
                     &[3.0, 2.0, 1.8],
