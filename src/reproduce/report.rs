@@ -99,8 +99,19 @@ fn ablation_findings(t: &SweepTable) -> String {
     s
 }
 
+/// The report: what was run and what it cost, the paper's statements beside both models, the
+/// ablation, every run, the figures.
 pub(super) fn report_markdown(r: &Report<'_>) -> String {
-    use crate::engine::CollisionKind as K;
+    let mut s = header_section(r);
+    s.push_str(&statements_section(r));
+    s.push_str(&ablation_section(r));
+    s.push_str(&runs_section(r));
+    s.push_str(&figures_section(r));
+    s
+}
+
+/// The title, the runs and the wall time they took.
+fn header_section(r: &Report<'_>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -146,6 +157,12 @@ pub(super) fn report_markdown(r: &Report<'_>) -> String {
             ""
         }
     );
+    s
+}
+
+/// The paper's statements beside both models, and the list of disagreements.
+fn statements_section(r: &Report<'_>) -> String {
+    let mut s = String::new();
     let _ = writeln!(s, "## The paper's statements beside both models\n");
     let _ = writeln!(s, "Error bars: block jackknife over 20 blocks per run (see `analysis::measure`). A number agrees when |ours − paper| ≤ t + 2σ, σ our error bar, t the tolerance of the paper's rounded numbers given in the last column (docs/physics.monolayer §6). Nothing was tuned to match: every behaviour of the bizon1998 model comes from reading the code.\n");
     s.push_str(r.table_markdown);
@@ -164,6 +181,12 @@ pub(super) fn report_markdown(r: &Report<'_>) -> String {
         };
         let _ = writeln!(s, "- Disagrees ({who}): {}.", c.quantity);
     }
+    s
+}
+
+/// Which behaviour of the 1998 code does what, and TC off beside TC on.
+fn ablation_section(r: &Report<'_>) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "\n## Ablation: which behaviour of the 1998 code does what\n"
@@ -197,6 +220,12 @@ pub(super) fn report_markdown(r: &Report<'_>) -> String {
     );
     s.push_str(&ablation_findings(r.ablation));
     s.push_str(&tc_off_section(r.ablation, r.ablation_measured));
+    s
+}
+
+/// Every run's numbers in one table.
+fn runs_section(r: &Report<'_>) -> String {
+    let mut s = String::new();
     let _ = writeln!(s, "\n## All runs\n");
     let _ = writeln!(s, "| scene | model | μ_w | γ | cycles / iterations | samples | σ_x | P(0)σ_x | kurtosis | a | B | α | local α | sidewall/ball-ball (per collision) | band density, σ_x: variation over a cycle | collisions/s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for row in &r.all.rows {
@@ -227,9 +256,16 @@ pub(super) fn report_markdown(r: &Report<'_>) -> String {
             row.events_per_second
         );
     }
+    let _ = writeln!(s, "\nσ_x in units of √(g d); MD velocities in the band pooled over phases. Map rows: σ and P(0)σ of v/σ.\n");
+    s
+}
+
+/// What each figure shows.
+fn figures_section(r: &Report<'_>) -> String {
+    use crate::engine::CollisionKind as K;
+    let mut s = String::new();
     let nb = r.trace.iter().filter(|p| p.kind == K::BallBottom).count();
     let ns = r.trace.iter().filter(|p| p.kind == K::BallSidewall).count();
-    let _ = writeln!(s, "\nσ_x in units of √(g d); MD velocities in the band pooled over phases. Map rows: σ and P(0)σ of v/σ.\n");
     let _ = writeln!(s, "## Figures\n");
     let _ = writeln!(s, "- `fig1.svg`/`.png` (stated model) and `fig1_bizon1998.svg`/`.png`: P(v_x/σ_x), (a) linear, (b) log, μ_w = 0.075 and 0; dashed: Rouyer & Menon's a exp(−0.8|c|^1.51) with the unit-variance a.");
     let _ = writeln!(s, "- `fig2.svg`/`.png` (stated model) and `fig2_bizon1998.svg`/`.png`: −ln(P/a) against |c| on log-log axes (a stretched exponential has slope α), μ_w = 0, 0.1, 0.2 offset ×1, ×3, ×9; dashed α = 3/2, solid α = 2; dotted: the local-α window 1.0 ≤ ln|c| ≤ 1.6.");
