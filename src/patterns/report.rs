@@ -64,6 +64,22 @@ fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> Strin
          (`reference/manifests/figure1-paper.json`); their contrast is of grey levels, not a \
          height.\n\n",
     );
+    s.push_str(&case_table(cases));
+    s.push_str(&correlations(cases));
+    if !pending.is_empty() {
+        let _ = writeln!(s, "\nNot done yet: {}.", pending.join(", "));
+    }
+    s.push_str(
+        "\n`montage.png` shows each case's smoothed surface at its clearest phase (case cd: two \
+         consecutive cycles, the paper's c and d), laid out as Fig. 1: a, b, c, d on the left, \
+         e, f, g, h on the right; each panel's colours run from its mean - 2.5 sd to mean + 2.5 sd.\n",
+    );
+    s
+}
+
+/// One row per case (ours) and per panel of the paper that shows it.
+fn case_table(cases: &[(CaseRecord, Option<Panels>)]) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "| case | Gamma | f* | N | cycles | collisions | wall time | min gap (d) | ledger error | \
@@ -121,6 +137,12 @@ fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> Strin
             );
         }
     }
+    s
+}
+
+/// Per case, the temporal correlations of its fields and its window.
+fn correlations(cases: &[(CaseRecord, Option<Panels>)]) -> String {
+    let mut s = String::new();
     s.push_str(
         "\nPer case, the temporal correlations of the fields (lag: mean correlation, pairs):\n\n",
     );
@@ -146,14 +168,6 @@ fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> Strin
             );
         }
     }
-    if !pending.is_empty() {
-        let _ = writeln!(s, "\nNot done yet: {}.", pending.join(", "));
-    }
-    s.push_str(
-        "\n`montage.png` shows each case's smoothed surface at its clearest phase (case cd: two \
-         consecutive cycles, the paper's c and d), laid out as Fig. 1: a, b, c, d on the left, \
-         e, f, g, h on the right; each panel's colours run from its mean - 2.5 sd to mean + 2.5 sd.\n",
-    );
     s
 }
 
