@@ -157,16 +157,20 @@ def main():
         for k in range(frames)
     ])
     worst = 0.0
+    # Per phase over the whole cycles, the endpoint frame left out (the benchmark's
+    # metrics.phase_conditioned).
+    whole = per_frame[:-1]
     for row in summary["patterns"]["per_phase"]:
         j = int(row["phase"])
-        ours = per_frame[j::phases]
-        mean = ours.mean(axis=0)
-        for col, key in ((0, "contrast"), (2, "q2"), (3, "q4"), (4, "q6")):
+        if int(row["frames"]) != len(whole[j::phases]):
+            fail(f"phase {j}: {row['frames']} frames in the summary, {len(whole[j::phases])} in the file")
+        mean = whole[j::phases].mean(axis=0)
+        for col, key in ((0, "contrast"), (1, "wavelength_mean"), (2, "q2"), (3, "q4"), (4, "q6")):
             diff = abs(mean[col] - float(row[key]))
             worst = max(worst, diff)
             if diff > 1e-9:
                 fail(f"phase {j}: {key} {row[key]} in the summary, {mean[col]} from the file")
-    print(f"patterns: the summary's per-phase contrast and Q2/Q4/Q6 agree with numpy's to {worst:.1e}")
+    print(f"patterns: the summary's per-phase contrast, mean wavelength and Q2/Q4/Q6 agree with numpy's to {worst:.1e}")
 
 
 if __name__ == "__main__":

@@ -236,7 +236,17 @@ mod export {
         assert!(t.collision_counts.iter().all(|&c| c >= 0));
         let bb: i64 = t.collision_counts.iter().step_by(3).sum();
         assert!(bb > 0);
-        assert!(done.summary.patterns.is_some());
+        // The pattern's phase averages are over the window's two whole cycles: the export's
+        // endpoint (frame 64, phase 0 of the end cycle) is in the window, not in phase 0's mean.
+        let p = done.summary.patterns.as_ref().unwrap();
+        assert_eq!(p["window_frames"], 65);
+        let per_phase = p["per_phase"].as_array().unwrap();
+        assert_eq!(per_phase.len(), 32);
+        assert!(
+            per_phase.iter().all(|ph| ph["frames"] == 2),
+            "{per_phase:?}"
+        );
+        assert!(per_phase.iter().all(|ph| ph["wavelength_mean"].is_f64()));
 
         // Killed at the start of cycle 2 (in the window) right after its checkpoint, resumed.
         let path2 = d.join("t2.npz");

@@ -33,6 +33,11 @@ pub struct PhaseMetrics {
     pub contrast_sd: f64,
     /// The most frequent wavelength over those frames (ties: the longest), d.
     pub wavelength: f64,
+    /// The mean wavelength over those frames, d, as the benchmark's `phase_conditioned`
+    /// averages it (between the discrete shells when they vary). Absent in summaries written
+    /// before it existed.
+    #[serde(default)]
+    pub wavelength_mean: Option<f64>,
     pub q2: f64,
     pub q4: f64,
     pub q6: f64,
@@ -151,12 +156,16 @@ impl PatternWatch {
         if self.window.is_empty() {
             return None;
         }
+        // Phase by phase over the window's whole cycles: the endpoint (phase 0 of the end
+        // cycle, which the export carries) is left out, as the benchmark's
+        // `phase_conditioned` leaves out a profile's last frame.
+        let end = self.window_first_cycle + self.window_cycles;
         let per_phase: Vec<PhaseMetrics> = (0..self.phases)
             .filter_map(|j| {
                 let frames: Vec<&PatternMetrics> = self
                     .window
                     .iter()
-                    .filter(|f| f.phase == j)
+                    .filter(|f| f.phase == j && f.cycle < end)
                     .map(|f| &f.metrics)
                     .collect();
                 phase_metrics(j, &frames)
@@ -237,6 +246,7 @@ fn phase_metrics(j: u32, frames: &[&PatternMetrics]) -> Option<PhaseMetrics> {
         contrast,
         contrast_sd: sd,
         wavelength: best.1,
+        wavelength_mean: Some(mean(|m| m.wavelength)),
         q2: mean(|m| m.q2),
         q4: mean(|m| m.q4),
         q6: mean(|m| m.q6),
