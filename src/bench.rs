@@ -73,12 +73,18 @@ pub enum BenchError {
 
 fn setup_with(name: &str, sets: &[String]) -> Result<scene::Setup, BenchError> {
     let info = scene::find(name)?;
+    Ok(scene::build(info, &params_with(name, sets)?)?)
+}
+
+/// Scene `name`'s parameters with `sets` applied (checked as keys, not built into a scene).
+fn params_with(name: &str, sets: &[String]) -> Result<crate::config::Params, BenchError> {
+    let info = scene::find(name)?;
     let mut t = toml::Table::new();
     for s in sets {
         let (k, v) = parse_set(s)?;
         t.insert(k, v);
     }
-    Ok(scene::build(info, &(info.defaults)().with_overrides(&t)?)?)
+    Ok((info.defaults)().with_overrides(&t)?)
 }
 
 /// Notes the wall clock and the collision count at the first observation after the warm-up.
@@ -502,7 +508,8 @@ pub fn bench_at_scale(
             format!("n={n}"),
             format!("box_width={width}"),
         ];
-        let f = setup_with("layer", &sets)?.params.frequency;
+        // The drive's frequency, to give the run in cycles (the panel sets it from f*).
+        let f = params_with("layer", &sets)?.frequency;
         let row = with_peak_rss(|| {
             md_row(
                 &format!("layer h N={n}"),

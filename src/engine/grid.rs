@@ -58,9 +58,17 @@ struct GridRepr {
 
 const NONE: u32 = u32::MAX;
 
-impl Grid {
-    /// A grid over `[lo, hi]` with cells at least `min_size` wide on every axis, for `n_particles`.
-    pub fn new(lo: DVec3, hi: DVec3, min_size: f64, n_particles: usize) -> Grid {
+/// Where a grid's cells are: how many on each axis, the corner of the first and their size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    pub n: [usize; 3],
+    pub origin: DVec3,
+    pub size: DVec3,
+}
+
+impl Geometry {
+    /// The cells of a grid over `[lo, hi]`, at least `min_size` wide on every axis.
+    pub fn new(lo: DVec3, hi: DVec3, min_size: f64) -> Geometry {
         let ext = hi - lo;
         let count = |e: f64| ((e / (min_size * (1.0 + 1e-6))).floor() as usize).max(1);
         let n = [count(ext.x), count(ext.y), count(ext.z)];
@@ -69,6 +77,22 @@ impl Grid {
             ext.y / n[1] as f64,
             ext.z / n[2] as f64,
         );
+        Geometry {
+            n,
+            origin: lo,
+            size,
+        }
+    }
+}
+
+impl Grid {
+    /// A grid over `[lo, hi]` with cells at least `min_size` wide on every axis, for `n_particles`.
+    pub fn new(lo: DVec3, hi: DVec3, min_size: f64, n_particles: usize) -> Grid {
+        let Geometry {
+            n,
+            origin: lo,
+            size,
+        } = Geometry::new(lo, hi, min_size);
         Grid::empty(
             n,
             lo,
@@ -119,6 +143,15 @@ impl Grid {
             n_offsets,
             entered,
             n_entered,
+        }
+    }
+
+    /// Where its cells are.
+    pub fn geometry(&self) -> Geometry {
+        Geometry {
+            n: self.n,
+            origin: self.origin,
+            size: self.size,
         }
     }
 

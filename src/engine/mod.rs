@@ -85,6 +85,18 @@ const NEVER: f64 = -1e300;
 /// The empty cell grid of `n` particles in `world`, or `None` where the world has no pair
 /// collisions or a single ball.
 fn cell_grid(world: &World, n: usize) -> Option<Grid> {
+    let (lo, hi, min_size) = grid_span(world, n)?;
+    Some(Grid::new(lo, hi, min_size, n))
+}
+
+/// Where [`cell_grid`] puts its cells, without making it.
+fn cell_geometry(world: &World, n: usize) -> Option<grid::Geometry> {
+    let (lo, hi, min_size) = grid_span(world, n)?;
+    Some(grid::Geometry::new(lo, hi, min_size))
+}
+
+/// The box the grid of `n` particles in `world` spans and its least cell size, if it has one.
+fn grid_span(world: &World, n: usize) -> Option<(DVec3, DVec3, f64)> {
     if !(world.pairs && n > 1) {
         return None;
     }
@@ -92,12 +104,7 @@ fn cell_grid(world: &World, n: usize) -> Option<Grid> {
     let (z_lo, z_hi) = c.z_range();
     let lo = DVec3::new(0.0, 0.0, z_lo);
     let hi = DVec3::new(c.width, c.gap, z_hi);
-    Some(Grid::new(
-        lo,
-        hi,
-        world.cell_factor * 2.0 * world.max_radius,
-        n,
-    ))
+    Some((lo, hi, world.cell_factor * 2.0 * world.max_radius))
 }
 
 /// Events between run-away checks (at least; see [`check_every`]).

@@ -149,13 +149,14 @@ impl EngineState {
         if !(st.now.is_finite() && st.now >= 0.0) {
             return Err(format!("the clock reads {}", st.now));
         }
-        match (&st.grid, super::cell_grid(world, n)) {
+        match (&st.grid, super::cell_geometry(world, n)) {
             (None, None) => {}
             (Some(g), Some(want)) => {
-                if g.n != want.n || g.origin != want.origin || g.size != want.size {
+                let have = g.geometry();
+                if have != want {
                     return Err(format!(
                         "its cell grid ({:?} cells from {}) is not the scene's ({:?} from {})",
-                        g.n, g.origin, want.n, want.origin
+                        have.n, have.origin, want.n, want.origin
                     ));
                 }
                 let cells: Vec<[i32; 3]> = st.particles.iter().map(|p| p.cell).collect();
