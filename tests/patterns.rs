@@ -128,3 +128,26 @@ fn an_interrupted_case_continues_to_the_same_end() {
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&parts);
 }
+
+#[test]
+fn a_second_run_of_a_case_in_progress_is_refused_before_it_runs() {
+    let out = dir("lock");
+    let h = CaseDir::new(&out, LayerCase::H);
+    std::fs::create_dir_all(&h.0).unwrap();
+    let held = patterns::CaseLock::take(&h.0).unwrap();
+    // Case h is held; case cd into the same directory runs (the cluster script's array tasks).
+    let s = spec(&out, &[LayerCase::H, LayerCase::Cd], 3);
+    let outcome = patterns::run(&s, &quiet).unwrap();
+    assert_eq!(outcome.done, vec![LayerCase::Cd]);
+    let [(case, why)] = &outcome.failed[..] else {
+        panic!("expected case h to fail: {outcome:?}");
+    };
+    assert_eq!(*case, LayerCase::H);
+    assert!(why.contains(".lock") && why.contains("another"), "{why}");
+    assert!(!h.checkpoint().exists(), "nothing of case h ran");
+    // Released with its holder, the case runs.
+    drop(held);
+    let done = patterns::run(&s, &quiet).unwrap();
+    assert_eq!(done.done, vec![LayerCase::H, LayerCase::Cd]);
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -59,6 +59,44 @@ pub enum PatternsError {
     Case { case: LayerCase, message: String },
     #[error("{0}")]
     Report(String),
+    #[error(
+        "{}: another `sidewall patterns` is running this case (it holds the lock); wait for it, \
+         or stop it (Ctrl-C checkpoints the case) before running it again",
+        path.display()
+    )]
+    Busy { path: PathBuf },
+    #[error("{}: cannot take the case's lock: {message}", path.display())]
+    Lock { path: PathBuf, message: String },
+}
+
+/// The lock of a case's directory, held while a run of the case writes into it: two runs of
+/// one case would continue the same checkpoint and overwrite each other's (runs of different
+/// cases into one directory, as the cluster script's array tasks do, are fine). An advisory
+/// lock of the operating system (`CASE/.lock`), released when the run ends, however it ends.
+#[derive(Debug)]
+pub struct CaseLock(#[allow(dead_code)] std::fs::File);
+
+impl CaseLock {
+    pub fn take(case_dir: &Path) -> Result<CaseLock, PatternsError> {
+        let path = case_dir.join(".lock");
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| PatternsError::Lock {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+        match file.try_lock() {
+            Ok(()) => Ok(CaseLock(file)),
+            Err(std::fs::TryLockError::WouldBlock) => Err(PatternsError::Busy { path }),
+            Err(std::fs::TryLockError::Error(e)) => Err(PatternsError::Lock {
+                path,
+                message: e.to_string(),
+            }),
+        }
+    }
 }
 
 /// What a finished case leaves in `CASE/summary.json`.
@@ -218,6 +256,7 @@ fn run_case(
         return Ok(true);
     }
     create_dir(&dir.0)?;
+    let _lock = CaseLock::take(&dir.0)?;
     let export_cycles = case.info().export_cycles.min(setup.params.cycles);
     let (setup, start, length) = case_start(&dir, case, setup, log)?;
     let start_cycle = match &start {
