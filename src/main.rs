@@ -23,6 +23,8 @@ fn main() -> ExitCode {
     }
 }
 
+/// One arm per subcommand, each only the CLI's part (paths, printing, exit code) of a call
+/// into the library.
 fn dispatch(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Scenes => print_out(&sidewall::scene::list())?,

@@ -86,6 +86,9 @@ impl Simulation {
         Ok(())
     }
 
+    /// Particle `i` meets wall `w`: one collision, in the order its steps depend on each other
+    /// (stream, the wall's frame, the contact law with its TC window, the ledger, the record,
+    /// the caches); kept whole so that the order stays readable beside docs/physics.md §2.
     pub(super) fn wall_collision<S: Sink + ?Sized>(
         &mut self,
         i: usize,

@@ -138,7 +138,7 @@ const MOMENT_BLOCK: u32 = 256;
 /// gets K(E_j) - K(E_{j+1}) of the L values. Moments of the run in closed form (geometric sums).
 /// Statistically identical to [`simulate_plain`] (it consumes randomness differently); gamma = 0
 /// gives runs of exactly constant v. Axes other than a symmetric uniform one fall back to filling
-/// each value.
+/// each value. One loop, kept whole: it is the map's hot path (10^9 iterations a second).
 pub fn simulate_fast(
     damping: f64,
     p: f64,

@@ -48,6 +48,8 @@ pub fn write_report(out: &Path) -> Result<(), String> {
     montage::write(&out.join("montage.png"), &cases)
 }
 
+/// report.md: what the pattern runs measure and how, the table of the cases, the correlations,
+/// what is pending (most of its lines are the text that explains the table).
 fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> String {
     let mut s = String::from(
         "# The 1998 layer: Bizon et al., PRL 80, 57 (1998), Fig. 1\n\n\

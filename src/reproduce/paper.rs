@@ -124,7 +124,7 @@ pub(super) fn yes_no(b: Option<bool>) -> String {
 type Line = (String, String, String);
 
 /// The paper's statements about its simulations, as (quantity, paper, how to read one model's
-/// rows), in the report's order.
+/// rows), in the report's order: a table, one entry per statement.
 #[allow(clippy::type_complexity)]
 pub(super) fn monolayer_statements() -> Vec<(
     String,

@@ -103,7 +103,7 @@ pub(super) fn histogram_views(region: &str) -> Vec<Node> {
 }
 
 /// The layout of a scene of `kind` (its 3D views framed for `world` and the first ball,
-/// lengths in m per d).
+/// lengths in m per d): one arm per scene, each the tree of its views.
 pub(super) fn layout(kind: SceneKind, world: &World, length: f64, ball: &FirstBall) -> Node {
     match kind {
         SceneKind::Single => horizontal(
