@@ -159,8 +159,11 @@ impl Logger {
                     [[w / 2.0, g / 2.0, 0.5 * (hi - lo)]],
                 )
                 .with_fill_mode(FillMode::Solid)
+                // Named, but its label not drawn: over the balls it was unreadable and hid
+                // them (the view's title names the band).
                 .with_colors([Color::from_unmultiplied_rgba(230, 159, 0, 70)])
-                .with_labels(["measurement band"]),
+                .with_labels(["measurement band"])
+                .with_show_labels(false),
             ))?;
         }
         self.static_counts(rec)?;
