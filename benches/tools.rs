@@ -6,31 +6,12 @@
 use std::time::Instant;
 
 use sidewall::map::{run_map, MapMethod, MapParams};
-use sidewall::record::{RecordConfig, Recorder};
-use sidewall::run::{run, RunOptions};
-use sidewall::scene::{build, find, Setup};
+use sidewall::record::Recorder;
+use sidewall::run::run;
 
-fn setup(scene: &str) -> Setup {
-    let info = find(scene).expect("a scene");
-    build(info, &(info.defaults)()).expect("its defaults build")
-}
-
-fn options(duration_s: f64, frame_rate: f64) -> RunOptions {
-    RunOptions {
-        frame_rate,
-        ..RunOptions::new(duration_s)
-    }
-}
-
-fn config(out: &std::path::Path, frame_rate: f64) -> RecordConfig {
-    RecordConfig {
-        out: Some(out.to_path_buf()),
-        connect: None,
-        frame_rate,
-        log_events: true,
-        ..RecordConfig::default()
-    }
-}
+#[path = "../tests/common/recording.rs"]
+mod recording;
+use recording::{config, default_setup as setup, options};
 
 fn temp(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("sidewall-tools-{}-{name}", std::process::id()))

@@ -11,8 +11,8 @@ use sidewall::record::{
     export_events_csv, inspect, write_blueprint_files, RecordConfig, RecordError, Recorder,
     Recording,
 };
-use sidewall::run::{run, Observation, Observer, RunOptions, Summary};
-use sidewall::scene::{build, find, Setup};
+use sidewall::run::{run, Observation, Observer, Summary};
+use sidewall::scene::Setup;
 
 fn temp_path(name: &str) -> PathBuf {
     let unique = format!(
@@ -26,27 +26,9 @@ fn temp_path(name: &str) -> PathBuf {
     std::env::temp_dir().join(unique)
 }
 
-fn setup(scene: &str) -> Setup {
-    let info = find(scene).unwrap();
-    build(info, &(info.defaults)()).unwrap()
-}
-
-fn options(duration_s: f64, frame_rate: f64) -> RunOptions {
-    RunOptions {
-        frame_rate,
-        ..RunOptions::new(duration_s)
-    }
-}
-
-fn config(out: &std::path::Path, frame_rate: f64) -> RecordConfig {
-    RecordConfig {
-        out: Some(out.to_path_buf()),
-        connect: None,
-        frame_rate,
-        log_events: true,
-        ..RecordConfig::default()
-    }
-}
+#[path = "common/recording.rs"]
+mod recording;
+use recording::{config, default_setup as setup, options};
 
 /// Keeps the engine's positions (m) at the `at`-th frame, and optionally stops the run after
 /// `stop_after` frames.
