@@ -14,6 +14,12 @@ pub(crate) const HIST_LO: f64 = -6.0;
 pub(crate) const HIST_WIDTH: f64 = 0.1;
 pub(crate) const HIST_BINS: usize = 120;
 
+/// Edge `b` of the bins (0 ..= HIST_BINS), in units of σ.
+#[inline]
+pub(crate) fn bin_edge(b: usize) -> f64 {
+    HIST_LO + b as f64 * HIST_WIDTH
+}
+
 /// Fine steps per octave of |v|, as bits of the f64 mantissa.
 const MANTISSA_BITS: u32 = 10;
 /// Octaves of |v| resolved: 2^-40 to 2^24 m/s (1e-12 to 1.7e7 m/s); smaller speeds count as the
@@ -122,7 +128,7 @@ impl BandHistogram {
         let norm = 1.0 / (self.n as f64 * HIST_WIDTH);
         let edge = |b: usize| {
             // Edge 60 is v = 0 exactly.
-            let x = HIST_LO + b as f64 * HIST_WIDTH;
+            let x = bin_edge(b);
             if b * 2 == HIST_BINS {
                 0.0
             } else {

@@ -52,16 +52,8 @@ impl Logger {
         let top = (SPEED_COLOURS - 1) as f64;
         let colour_scale = vel / f64::from(self.v_ref) * top;
         for s in &f.states {
-            positions.extend_from_slice(&[
-                (s.r.x * len) as f32,
-                (s.r.y * len) as f32,
-                (s.r.z * len) as f32,
-            ]);
-            velocities.extend_from_slice(&[
-                (s.v.x * vel) as f32,
-                (s.v.y * vel) as f32,
-                (s.v.z * vel) as f32,
-            ]);
+            positions.extend_from_slice(&scaled(s.r, len));
+            velocities.extend_from_slice(&scaled(s.v, vel));
             let at = (s.v.length() * colour_scale).min(top) as usize;
             colours.push(self.colours[at]);
         }
@@ -79,11 +71,7 @@ impl Logger {
             for &i in &spin_frames {
                 origins.extend_from_slice(&positions[3 * n * i..3 * n * (i + 1)]);
                 for s in &f.states[n * i..n * (i + 1)] {
-                    vectors.extend_from_slice(&[
-                        (s.w.x * spin_scale) as f32,
-                        (s.w.y * spin_scale) as f32,
-                        (s.w.z * spin_scale) as f32,
-                    ]);
+                    vectors.extend_from_slice(&scaled(s.w, spin_scale));
                 }
             }
             let rows = || std::iter::repeat_n(n, spin_frames.len());
@@ -99,20 +87,13 @@ impl Logger {
                 ],
             ))?;
         }
+        let [p, c] = ball_points(positions, colours, rows)?;
         rr(rec.send_columns(
             paths::BALLS,
             times.clone(),
             [
-                batch_rows(
-                    vec3_array(positions),
-                    Points3D::descriptor_positions(),
-                    rows(),
-                )?,
-                batch_rows(
-                    Arc::new(UInt32Array::from(colours)),
-                    Points3D::descriptor_colors(),
-                    rows(),
-                )?,
+                p,
+                c,
                 batch_rows(
                     vec3_array(velocities),
                     ComponentDescriptor::partial(BALL_VELOCITY),
@@ -295,11 +276,7 @@ impl Logger {
             for &i in &with_balls {
                 let plate = layer.plate_z(f.heads[i].tau);
                 for s in &f.states[i * n..(i + 1) * n] {
-                    positions.extend_from_slice(&[
-                        (s.r.x * len) as f32,
-                        (s.r.y * len) as f32,
-                        (s.r.z * len) as f32,
-                    ]);
+                    positions.extend_from_slice(&scaled(s.r, len));
                     colours.push(height_colour(s.r.z - plate).0);
                 }
             }
@@ -310,18 +287,7 @@ impl Logger {
                     TIMELINE,
                     with_balls.iter().map(|&i| f.heads[i].t_s),
                 )],
-                [
-                    batch_rows(
-                        vec3_array(positions),
-                        Points3D::descriptor_positions(),
-                        rows(),
-                    )?,
-                    batch_rows(
-                        Arc::new(UInt32Array::from(colours)),
-                        Points3D::descriptor_colors(),
-                        rows(),
-                    )?,
-                ],
+                ball_points(positions, colours, rows)?,
             ))?;
         }
         let [w, g, _] = self.size;
@@ -408,10 +374,37 @@ impl Logger {
     }
 }
 
+/// `v` times `k`, as the f32 triple a column of 3-vectors holds.
+#[inline]
+fn scaled(v: glam::DVec3, k: f64) -> [f32; 3] {
+    [(v.x * k) as f32, (v.y * k) as f32, (v.z * k) as f32]
+}
+
+/// The two columns every frame of `box/balls` carries: positions (flat, m) and colours, rows of
+/// the lengths `rows` gives.
+fn ball_points<I: IntoIterator<Item = usize>>(
+    positions: Vec<f32>,
+    colours: Vec<u32>,
+    rows: impl Fn() -> I,
+) -> Result<[rerun::SerializedComponentColumn; 2], String> {
+    Ok([
+        batch_rows(
+            vec3_array(positions),
+            Points3D::descriptor_positions(),
+            rows(),
+        )?,
+        batch_rows(
+            Arc::new(UInt32Array::from(colours)),
+            Points3D::descriptor_colors(),
+            rows(),
+        )?,
+    ])
+}
+
 /// The Gaussian exp(-x²/2)/√(2π) at the histograms' bin edges, where its stems stand.
 fn gaussian_stems() -> Vec<f64> {
     (0..=HIST_BINS)
-        .map(|b| HIST_LO + b as f64 * HIST_WIDTH)
+        .map(bin_edge)
         .map(|x| (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt())
         .collect()
 }

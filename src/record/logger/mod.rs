@@ -20,7 +20,7 @@ use rerun::{
 
 use super::layer::{height_colour, LayerView};
 use super::live::LiveSink;
-use super::live_histogram::{BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
+use super::live_histogram::{bin_edge, BandHistogram, HIST_BINS, HIST_LO, HIST_WIDTH};
 use super::rrd_file::RrdFileSink;
 use super::{
     paths, FrameSchedule, Frames, LoggerOutcome, Msg, RecordConfig, RecordError, TIMELINE,

@@ -113,9 +113,7 @@ impl Logger {
             .collect();
         // The bars leave a gap at every bin edge, where the Gaussian's stems stand: both stay
         // visible wherever the histogram is above or below its reference.
-        let edges: Vec<f64> = (0..=HIST_BINS)
-            .map(|b| HIST_LO + b as f64 * HIST_WIDTH)
-            .collect();
+        let edges: Vec<f64> = (0..=HIST_BINS).map(bin_edge).collect();
         for (path, gauss) in [
             (paths::HIST_VX, paths::HIST_VX_GAUSS),
             (paths::HIST_VZ, paths::HIST_VZ_GAUSS),
