@@ -4,6 +4,7 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// What can go wrong with an output file. Every message names the file.
 #[derive(Debug, thiserror::Error)]
@@ -54,18 +55,32 @@ pub fn create_dir(dir: &Path) -> Result<(), OutputError> {
 /// but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO) is written directly: renaming
 /// over it would replace the device or pipe.
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), OutputError> {
+    write_atomic_bytes(path, text.as_bytes())
+}
+
+/// [`write_atomic`] for bytes. The temporary name is the writer's own (process id and a count),
+/// so that writers of one file at once (the array tasks of `sidewall patterns` each rewrite the
+/// report of the directory they share) each rename a whole file of their own and the last one
+/// wins; with one temporary name for all, one writer would rename another's half-written file
+/// and the other would find its own gone.
+pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    static WRITES: AtomicU64 = AtomicU64::new(0);
     let err = |path: &Path| {
         let path = path.to_path_buf();
         move |source| OutputError::Write { path, source }
     };
     if path.exists() && !path.is_file() {
-        return std::fs::write(path, text).map_err(err(path));
+        return std::fs::write(path, bytes).map_err(err(path));
     }
     let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
+    let k = WRITES.fetch_add(1, Ordering::Relaxed);
+    tmp.push(format!(".{}-{k}.tmp", std::process::id()));
     let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, text).map_err(err(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(err(path))
+    std::fs::write(&tmp, bytes).map_err(err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(path)(e)
+    })
 }
 
 /// Print to stdout; a closed pipe (`| head`) is not an error.
@@ -73,5 +88,43 @@ pub fn print_out(text: &str) -> std::io::Result<()> {
     match std::io::stdout().lock().write_all(text.as_bytes()) {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
         other => other,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writers_of_one_file_at_once_each_rename_a_whole_file_of_their_own() {
+        let dir = std::env::temp_dir().join(format!("sidewall-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("report.md");
+        let texts: Vec<String> = (0..8).map(|k| format!("{k}").repeat(100_000)).collect();
+        std::thread::scope(|s| {
+            for text in &texts {
+                let path = &path;
+                s.spawn(move || {
+                    for _ in 0..20 {
+                        write_atomic(path, text).unwrap();
+                    }
+                });
+            }
+        });
+        let left = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            texts.contains(&left),
+            "the file is not one writer's whole text"
+        );
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(
+            names,
+            vec![std::ffi::OsString::from("report.md")],
+            "temporary files left"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -90,14 +90,17 @@ pub fn render_png<F: Figure>(fig: &F, png_path: &Path) -> Result<(), String> {
     write_png(png_path, w, h, &buf).map_err(|e| format!("cannot write {}: {e}", png_path.display()))
 }
 
+/// Encode, then write atomically (`output::write_atomic_bytes`): a reader, or another process
+/// writing the same figure, never sees half a PNG.
 fn write_png(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<(), Box<dyn Error>> {
-    let file = std::fs::File::create(path)?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    let mut bytes = Vec::new();
+    let mut enc = png::Encoder::new(&mut bytes, w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     let mut writer = enc.write_header()?;
     writer.write_image_data(rgb)?;
     writer.finish()?;
+    crate::output::write_atomic_bytes(path, &bytes)?;
     Ok(())
 }
 
