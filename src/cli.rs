@@ -540,8 +540,8 @@ pub struct PatternsArgs {
     /// Also record each case (one .rrd per call that runs it, in the case's directory).
     #[arg(long)]
     pub record: bool,
-    /// Only write the report, montage and manifest from the cases done in DIR (the merge of a
-    /// cluster array's tasks).
+    /// Only write the report, montage, settling figure and manifest from the cases done in DIR
+    /// (the merge of a cluster array's tasks).
     #[arg(long, conflicts_with_all = ["cases", "set", "record"])]
     pub report: bool,
 }

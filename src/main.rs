@@ -88,7 +88,7 @@ fn dispatch(cli: Cli) -> Result<ExitCode> {
                     .map_err(anyhow::Error::msg)
                     .with_context(|| format!("writing the report of {}", args.out.display()))?;
                 eprintln!(
-                    "patterns: report, montage and manifest in {}",
+                    "patterns: report, montage, settling figure and manifest in {}",
                     args.out.display()
                 );
                 return Ok(ExitCode::SUCCESS);

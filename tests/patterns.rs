@@ -50,6 +50,41 @@ fn the_report_lists_the_cases_done_and_a_second_call_keeps_them() {
     assert!(report.contains("Not done yet: a (not started)"));
     let png = std::fs::read(out.join("montage.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    let png = std::fs::read(out.join("settling.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // Settling of cd: 9 cycles, the last 4 exported, so phase 0 of cycles 0-4 before the window;
+    // two blocks of half of them each (2 cycles): 1-2 and 3-4.
+    let cd: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(CaseDir::new(&out, LayerCase::Cd).summary()).unwrap(),
+    )
+    .unwrap();
+    let history = cd["summary"]["patterns"]["history"].as_array().unwrap();
+    let cycles: Vec<u64> = history
+        .iter()
+        .map(|m| m["cycle"].as_u64().unwrap())
+        .collect();
+    assert_eq!(cycles, [0, 1, 2, 3, 4]);
+    let stat = |key: &str, range: std::ops::Range<usize>| {
+        let x: Vec<f64> = history[range]
+            .iter()
+            .map(|m| m[key].as_f64().unwrap())
+            .collect();
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / x.len() as f64).sqrt();
+        format!("{mean:.2} ± {sd:.2}")
+    };
+    let line = format!(
+        "- cd: cycles 1-2 then 3-4: Q2 {} then {}, Q4 {} then {}, Q6 {} then {}, contrast {} then {} d",
+        stat("q2", 1..3),
+        stat("q2", 3..5),
+        stat("q4", 1..3),
+        stat("q4", 3..5),
+        stat("q6", 1..3),
+        stat("q6", 3..5),
+        stat("contrast", 1..3),
+        stat("contrast", 3..5),
+    );
+    assert!(report.contains(&line), "{line} missing:\n{report}");
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     let h = &manifest["cases"]["h"];

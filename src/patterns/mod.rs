@@ -13,6 +13,7 @@
 mod montage;
 pub mod paper;
 mod report;
+pub mod settling;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};

@@ -1,5 +1,6 @@
 //! The report of a `sidewall patterns` directory: `report.md` (each case beside its published
-//! panel), `montage.png` (the cases' surfaces laid out like Fig. 1) and `manifest.json` (the
+//! panel), `montage.png` (the cases' surfaces laid out like Fig. 1), `settling.png` (their
+//! patterns over the cycles before the window) and `manifest.json` (the
 //! benchmark's submission manifest, `challenge/schema/submission.schema.json`, for the cases
 //! done). Written from the files of the cases, so that a directory filled by several calls, or
 //! by the tasks of a cluster array, gets one report.
@@ -10,11 +11,12 @@ use std::path::Path;
 use serde_json::json;
 
 use super::paper::panels;
-use super::{montage, CaseDir, CaseRecord, Panels};
+use super::{montage, settling, CaseDir, CaseRecord, Panels};
 use crate::config::LayerCase;
 use crate::output::write_atomic;
 
-/// Write `report.md`, `montage.png` and `manifest.json` into `out` from the cases done there.
+/// Write `report.md`, `montage.png`, `settling.png` and `manifest.json` into `out` from the
+/// cases done there.
 pub fn write_report(out: &Path) -> Result<(), String> {
     let cases: Vec<(CaseRecord, Option<Panels>)> = LayerCase::ALL
         .iter()
@@ -45,7 +47,9 @@ pub fn write_report(out: &Path) -> Result<(), String> {
         &serde_json::to_string_pretty(&manifest(&cases)).map_err(|e| e.to_string())?,
     )
     .map_err(|e| e.to_string())?;
-    montage::write(&out.join("montage.png"), &cases)
+    montage::write(&out.join("montage.png"), &cases)?;
+    let records: Vec<&CaseRecord> = cases.iter().map(|(r, _)| r).collect();
+    settling::write(&out.join("settling.png"), &records)
 }
 
 /// report.md: what the pattern runs measure and how, the table of the cases, the correlations,
@@ -68,6 +72,7 @@ fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> Strin
     );
     s.push_str(&case_table(cases));
     s.push_str(&correlations(cases));
+    s.push_str(&settling_lines(cases));
     if !pending.is_empty() {
         let _ = writeln!(s, "\nNot done yet: {}.", pending.join(", "));
     }
@@ -171,6 +176,25 @@ fn correlations(cases: &[(CaseRecord, Option<Panels>)]) -> String {
         }
     }
     s
+}
+
+/// Per case, the last two blocks of cycles before the window (settling.rs).
+fn settling_lines(cases: &[(CaseRecord, Option<Panels>)]) -> String {
+    let lines: Vec<String> = cases
+        .iter()
+        .filter_map(|(rec, _)| settling::line(rec))
+        .collect();
+    if lines.is_empty() {
+        return String::new();
+    }
+    format!(
+        "\nSettling: per case, the mean ± standard deviation over cycles at phase 0, in the last \
+         two blocks of {} cycles before the window (half the cycles each if there are fewer); a \
+         pattern that still drifts between them by more than it scatters within them had not \
+         settled. `settling.png` shows every cycle.\n\n{}\n",
+        settling::BLOCK_CYCLES,
+        lines.join("\n")
+    )
 }
 
 /// The benchmark's submission manifest for the cases done. Its schema fixes the language at
