@@ -16,8 +16,8 @@
 # and keeps the cases done. SIDEWALL names the binary (default: `sidewall` on the PATH);
 # PATTERNS_ARGS adds arguments to every task's `sidewall patterns`, e.g. a reduced layer for a
 # trial of the set-up: PATTERNS_ARGS="--set n=2000 --set box_width=18.26 --set cycles=40".
-# Memory: a case at N = 60 000 holds about 0.1 GB while it runs and up to 1.6 GB for a moment
-# while it reads or writes its checkpoint (45 MB of TOML).
+# Memory: a case at N = 60 000 holds about 0.15 GB; checkpoints written by sidewall before
+# their format 3 (written out in full, 45-95 MB) take up to 1.6 GB to read.
 #SBATCH --job-name=sidewall-patterns
 #SBATCH --array=0-6
 #SBATCH --cpus-per-task=1

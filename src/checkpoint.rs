@@ -1,9 +1,10 @@
 //! Checkpoints: the full state of a run (engine, schedule, observers' accumulators, the run's
 //! parameters) in one TOML file, written atomically (temporary file, synced, then renamed), and
 //! read back to resume. TOML, not JSON: the TOML reader parses floats with correct rounding, so
-//! every f64 comes back bit for bit and a resumed run is bitwise identical to an uninterrupted
-//! one (serde_json's default float parser loses the last bit of about a third of random
-//! doubles). The engine uses no random numbers after the initial state is built, so there is no
+//! every f64 written out comes back bit for bit (serde_json's default float parser loses the
+//! last bit of about a third of random doubles), and the bulk, the engine's state, is packed
+//! as bytes ([`crate::packed`]), which keep every bit too: a resumed run is bitwise identical
+//! to an uninterrupted one. The engine uses no random numbers after the initial state is built, so there is no
 //! generator state to keep.
 
 use std::collections::BTreeMap;
@@ -17,9 +18,13 @@ use crate::engine::{EngineState, Simulation};
 use crate::run::{Observer, Schedule};
 use crate::scene::{self, Setup};
 
-/// The format tag of checkpoint files. 2: the engine's state nested in `[engine.state]`, the
-/// plate pre-filter's deferred bounds.
-pub const FORMAT: &str = "sidewall-checkpoint/2";
+/// The format tag of checkpoint files. 3: the engine's state and the pattern watch's fields
+/// packed ([`crate::packed`]: postcard bytes in base64). 2: the engine's state written out in
+/// `[engine.state]`, with the plate pre-filter's deferred bounds; still read.
+pub const FORMAT: &str = "sidewall-checkpoint/3";
+
+/// Earlier formats this sidewall reads.
+const READS_ALSO: [&str; 1] = ["sidewall-checkpoint/2"];
 
 /// A checkpoint file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -36,6 +41,8 @@ pub struct Checkpoint {
     pub end_cycle: Option<u64>,
     pub frame_rate: f64,
     pub samples: bool,
+    /// Packed: TOML written out costs 17-27 kB of parser memory a sphere.
+    #[serde(with = "crate::packed")]
     pub engine: EngineState,
     pub schedule: Schedule,
     pub observers: BTreeMap<String, toml::Value>,
@@ -57,7 +64,7 @@ pub enum CheckpointError {
     Format { path: PathBuf, message: String },
     #[error(
         "checkpoint {path} has format `{found}` (written by sidewall {version}); this sidewall \
-         reads `{FORMAT}`: resume it with the build that wrote it"
+         reads `{FORMAT}` and `sidewall-checkpoint/2`: resume it with the build that wrote it"
     )]
     OtherFormat {
         path: PathBuf,
@@ -125,7 +132,7 @@ impl Checkpoint {
         // than as whatever field it lacks.
         let table: toml::Table = toml::from_str(&text).map_err(|e| format_err(e.to_string()))?;
         match table.get("format").and_then(|v| v.as_str()) {
-            Some(FORMAT) => {}
+            Some(f) if f == FORMAT || READS_ALSO.contains(&f) => {}
             Some(other) => {
                 let version = table.get("sidewall_version").and_then(|v| v.as_str());
                 return Err(CheckpointError::OtherFormat {

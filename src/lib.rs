@@ -19,6 +19,7 @@ pub mod engine;
 pub mod map;
 pub mod numeric;
 pub mod output;
+pub mod packed;
 pub mod pattern;
 pub mod patterns;
 pub mod physics;

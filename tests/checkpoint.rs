@@ -20,6 +20,12 @@ fn final_states(sim: &Simulation) -> Vec<[f64; 9]> {
 }
 
 fn resume_matches(scene: &str, sets: &[&str], cycles: u64) {
+    resume_matches_from(scene, sets, cycles, false);
+}
+
+/// [`resume_matches`]; with `format_2`, through the checkpoint rewritten as format 2 wrote it
+/// (the engine's state written out in TOML, not packed).
+fn resume_matches_from(scene: &str, sets: &[&str], cycles: u64, format_2: bool) {
     let s = setup(scene, sets);
     let f = s.params.frequency;
     let full_opts = options(2.0 * cycles as f64 / f, 200.0);
@@ -31,15 +37,20 @@ fn resume_matches(scene: &str, sets: &[&str], cycles: u64) {
     let full_states = final_states(&sim);
 
     // First half, checkpoint at the end of it (written to a file and read back).
-    let path =
-        std::env::temp_dir().join(format!("sidewall-ckpt-{}-{scene}.toml", std::process::id()));
+    let path = std::env::temp_dir().join(format!(
+        "sidewall-ckpt-{}-{scene}{}.toml",
+        std::process::id(),
+        if format_2 { "-format-2" } else { "" }
+    ));
     let mut first = Collisions::default();
     let mut sim = s.simulation().unwrap();
     let mut half_opts = options(full_opts.duration_s, 200.0);
     half_opts.checkpoint_every = cycles;
     let stop = half_opts.stop.clone();
     let mut written = 0;
+    let mut engine_written_out = None;
     let mut write = |sim: &Simulation, sched: &Schedule, obs: &[&mut dyn Observer]| {
+        engine_written_out = Some(toml::Value::try_from(sim.save_state()).unwrap());
         Checkpoint::capture(
             &s,
             sim,
@@ -66,6 +77,14 @@ fn resume_matches(scene: &str, sets: &[&str], cycles: u64) {
     );
     assert!(half.interrupted);
     assert!(written >= 1);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut table: toml::Table = toml::from_str(&text).unwrap();
+    assert!(table["engine"].is_str(), "the engine's state is not packed");
+    if format_2 {
+        table.insert("format".into(), "sidewall-checkpoint/2".into());
+        table.insert("engine".into(), engine_written_out.unwrap());
+        std::fs::write(&path, toml::to_string(&table).unwrap()).unwrap();
+    }
 
     // Resume to the end.
     let cp = Checkpoint::read(&path).unwrap();
@@ -375,4 +394,16 @@ fn open_displacement_samples_survive_a_checkpoint() {
     assert!(resumed.error.is_none(), "{:?}", resumed.error);
     assert_eq!(second_m.result(), full_m.result());
     let _ = std::fs::remove_file(&path);
+}
+
+/// A checkpoint of format 2 (the engine's state written out, before it was packed) still
+/// resumes, bitwise: the layer's radii and Morton order included.
+#[test]
+fn a_checkpoint_of_format_2_resumes_bitwise() {
+    resume_matches_from(
+        "layer",
+        &["n=600", "box_width=10", "polydispersity=0.05"],
+        1,
+        true,
+    );
 }

@@ -74,7 +74,9 @@ struct Saved {
     window_cycles: u64,
     history: Vec<FrameMetrics>,
     window: Vec<FrameMetrics>,
-    /// The window's smoothed fields, in the order of `window`.
+    /// The window's smoothed fields, in the order of `window` (packed: 257 fields of 10^4
+    /// values at the end of a window).
+    #[serde(with = "crate::packed")]
     fields: Vec<Vec<f64>>,
 }
 
