@@ -124,9 +124,16 @@ impl Checkpoint {
             path: path.to_path_buf(),
             source,
         })?;
+        // One line: the TOML crate puts the key path and the offending text on lines of their
+        // own.
         let format_err = |message: String| CheckpointError::Format {
             path: path.to_path_buf(),
-            message,
+            message: message
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect::<Vec<_>>()
+                .join(" "),
         };
         // The format tag first, so that a checkpoint of another format is named as such rather
         // than as whatever field it lacks.

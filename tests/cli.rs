@@ -264,7 +264,23 @@ fn damaged_checkpoints_are_refused_in_one_line() {
         .output()
         .unwrap();
     assert_ok(&out);
-    let text = std::fs::read_to_string(&good).unwrap();
+    let packed = std::fs::read_to_string(&good).unwrap();
+    // The engine's state written out, as format 2 holds it (still read), so that single values
+    // can be edited in the text.
+    let mut table: toml::Table = toml::from_str(&packed).unwrap();
+    let engine = sidewall::checkpoint::Checkpoint::read(&good)
+        .unwrap()
+        .engine;
+    table.insert("engine".into(), toml::Value::try_from(&engine).unwrap());
+    table.insert("format".into(), "sidewall-checkpoint/2".into());
+    let text = toml::to_string(&table).unwrap();
+    // The packed state replaced by `value`.
+    let repack = |value: &str| -> String {
+        let mut t: toml::Table = toml::from_str(&packed).unwrap();
+        t.insert("engine".into(), value.into());
+        toml::to_string(&t).unwrap()
+    };
+    let bytes = packed_engine(&packed).len();
     // The first line after `after` that starts with `prefix`, replaced by `line`.
     let edit = |after: &str, prefix: &str, line: &str| -> String {
         let from = text.find(after).expect("the section") + after.len();
@@ -292,6 +308,12 @@ fn damaged_checkpoints_are_refused_in_one_line() {
             edit("Pair", "j = ", "j = 4000"),
             "names partner 4000",
         ),
+        ("garbled", repack("not*base64"), "packed value: not base64"),
+        (
+            "truncated",
+            repack(&packed_engine(&packed)[..bytes / 2 / 4 * 4]),
+            "packed value:",
+        ),
     ];
     for (name, damaged, needle) in cases {
         let path = tmp(&format!("damage-{name}.toml"));
@@ -316,6 +338,15 @@ fn damaged_checkpoints_are_refused_in_one_line() {
         .output()
         .unwrap();
     assert_ok(&out);
+}
+
+/// The packed engine state of a checkpoint's text.
+fn packed_engine(text: &str) -> String {
+    let t: toml::Table = toml::from_str(text).unwrap();
+    t["engine"]
+        .as_str()
+        .expect("a packed engine state")
+        .to_string()
 }
 
 #[test]
