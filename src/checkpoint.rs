@@ -4,8 +4,8 @@
 //! every f64 written out comes back bit for bit (serde_json's default float parser loses the
 //! last bit of about a third of random doubles), and the bulk, the engine's state, is packed
 //! as bytes ([`crate::packed`]), which keep every bit too: a resumed run is bitwise identical
-//! to an uninterrupted one. The engine uses no random numbers after the initial state is built, so there is no
-//! generator state to keep.
+//! to an uninterrupted one. The engine uses no random numbers after the initial state is
+//! built, so there is no generator state to keep.
 
 use std::collections::BTreeMap;
 use std::io::Write;

@@ -1,8 +1,7 @@
 //! The report of a `sidewall patterns` directory: `report.md` (each case beside its published
 //! panel), `montage.png` (the cases' surfaces laid out like Fig. 1), `settling.png` (their
-//! patterns over the cycles before the window) and `manifest.json` (the
-//! benchmark's submission manifest, `challenge/schema/submission.schema.json`, for the cases
-//! done). Written from the files of the cases, so that a directory filled by several calls, or
+//! patterns over the cycles before the window) and `manifest.json` (the benchmark's submission
+//! manifest, `challenge/schema/submission.schema.json`, for the cases done). Written from the files of the cases, so that a directory filled by several calls, or
 //! by the tasks of a cluster array, gets one report.
 
 use std::fmt::Write as _;
