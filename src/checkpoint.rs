@@ -8,13 +8,13 @@
 //! built, so there is no generator state to keep.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::config::Params;
 use crate::engine::{EngineState, Simulation};
+use crate::output::{write_atomic_bytes, OutputError};
 use crate::run::{Observer, Schedule};
 use crate::scene::{self, Setup};
 
@@ -23,8 +23,8 @@ use crate::scene::{self, Setup};
 /// `[engine.state]`, with the plate pre-filter's deferred bounds; still read.
 pub const FORMAT: &str = "sidewall-checkpoint/3";
 
-/// Earlier formats this sidewall reads.
-const READS_ALSO: [&str; 1] = ["sidewall-checkpoint/2"];
+/// The earlier format this sidewall reads.
+const READS_ALSO: &str = "sidewall-checkpoint/2";
 
 /// A checkpoint file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -64,7 +64,7 @@ pub enum CheckpointError {
     Format { path: PathBuf, message: String },
     #[error(
         "checkpoint {path} has format `{found}` (written by sidewall {version}); this sidewall \
-         reads `{FORMAT}` and `sidewall-checkpoint/2`: resume it with the build that wrote it"
+         reads `{FORMAT}` and `{READS_ALSO}`: resume it with the build that wrote it"
     )]
     OtherFormat {
         path: PathBuf,
@@ -101,22 +101,18 @@ impl Checkpoint {
         }
     }
 
-    /// Write atomically: a temporary file beside `path`, synced, then renamed over it.
+    /// Write atomically ([`write_atomic_bytes`]: a temporary file beside `path`, synced, then
+    /// renamed over it).
     pub fn write(&self, path: &Path) -> Result<(), CheckpointError> {
         let err = |source| CheckpointError::Write {
             path: path.to_path_buf(),
             source,
         };
-        let tmp = path.with_extension("tmp");
         let text = toml::to_string(self).map_err(|e| err(std::io::Error::other(e)))?;
-        if path.exists() && !path.is_file() {
-            // A device or pipe (`/dev/null`): renaming over it would replace it.
-            return std::fs::write(path, text).map_err(err);
-        }
-        let mut f = std::fs::File::create(&tmp).map_err(err)?;
-        f.write_all(text.as_bytes()).map_err(err)?;
-        f.sync_all().map_err(err)?;
-        std::fs::rename(&tmp, path).map_err(err)
+        write_atomic_bytes(path, text.as_bytes()).map_err(|e| match e {
+            OutputError::Write { source, .. } => err(source),
+            other => err(std::io::Error::other(other.to_string())),
+        })
     }
 
     pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
@@ -139,7 +135,7 @@ impl Checkpoint {
         // than as whatever field it lacks.
         let table: toml::Table = toml::from_str(&text).map_err(|e| format_err(e.to_string()))?;
         match table.get("format").and_then(|v| v.as_str()) {
-            Some(f) if f == FORMAT || READS_ALSO.contains(&f) => {}
+            Some(FORMAT | READS_ALSO) => {}
             Some(other) => {
                 let version = table.get("sidewall_version").and_then(|v| v.as_str());
                 return Err(CheckpointError::OtherFormat {

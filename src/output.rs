@@ -51,7 +51,7 @@ pub fn create_dir(dir: &Path) -> Result<(), OutputError> {
     })
 }
 
-/// Write a file atomically: to a temporary name beside it, then rename. A target that exists
+/// Write a file atomically: to a temporary name beside it, synced, then rename. A target that exists
 /// but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO) is written directly: renaming
 /// over it would replace the device or pipe.
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), OutputError> {
@@ -76,7 +76,12 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> 
     let k = WRITES.fetch_add(1, Ordering::Relaxed);
     tmp.push(format!(".{}-{k}.tmp", std::process::id()));
     let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes).map_err(err(&tmp))?;
+    // Synced before the rename, so that after a crash the name holds the old file or the new
+    // one, whole.
+    let mut f = std::fs::File::create(&tmp).map_err(err(&tmp))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .map_err(err(&tmp))?;
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         err(path)(e)

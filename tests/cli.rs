@@ -280,7 +280,7 @@ fn damaged_checkpoints_are_refused_in_one_line() {
         t.insert("engine".into(), value.into());
         toml::to_string(&t).unwrap()
     };
-    let bytes = packed_engine(&packed).len();
+    let engine_text = packed_engine(&packed);
     // The first line after `after` that starts with `prefix`, replaced by `line`.
     let edit = |after: &str, prefix: &str, line: &str| -> String {
         let from = text.find(after).expect("the section") + after.len();
@@ -311,7 +311,7 @@ fn damaged_checkpoints_are_refused_in_one_line() {
         ("garbled", repack("not*base64"), "packed value: not base64"),
         (
             "truncated",
-            repack(&packed_engine(&packed)[..bytes / 2 / 4 * 4]),
+            repack(&engine_text[..engine_text.len() / 2 / 4 * 4]),
             "packed value:",
         ),
     ];

@@ -5,12 +5,15 @@
 
 use std::path::Path;
 
+use std::error::Error;
+
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::CaseRecord;
-use crate::pattern::FrameMetrics;
-use crate::reproduce::plot::{font, render_png, Figure};
+use crate::pattern::{FrameMetrics, PatternSummary};
+use crate::reproduce::plot::{chart_on, font, render_png, titled_panels, Figure, COLORS};
 
 /// Cycles per block: the report compares the last two blocks before the window.
 pub const BLOCK_CYCLES: usize = 25;
@@ -100,17 +103,17 @@ pub fn line(rec: &CaseRecord) -> Option<String> {
 /// Pixels of one case's row.
 const ROW: u32 = 230;
 
+/// The cases with a history, each with its patterns (read from its summary once).
 struct Settling<'a> {
-    cases: Vec<&'a CaseRecord>,
+    cases: Vec<(&'a CaseRecord, PatternSummary)>,
 }
 
 /// `settling.png`: per case done, Q2, Q4, Q6 (left) and the contrast (right) at phase 0 of every
 /// cycle before its window. Nothing is written when no case has a history.
 pub fn write(path: &Path, cases: &[&CaseRecord]) -> Result<(), String> {
-    let cases: Vec<&CaseRecord> = cases
+    let cases: Vec<(&CaseRecord, PatternSummary)> = cases
         .iter()
-        .copied()
-        .filter(|r| r.patterns().is_some_and(|p| !p.history.is_empty()))
+        .filter_map(|&r| Some((r, r.patterns().filter(|p| !p.history.is_empty())?)))
         .collect();
     if cases.is_empty() {
         return Ok(());
@@ -118,72 +121,63 @@ pub fn write(path: &Path, cases: &[&CaseRecord]) -> Result<(), String> {
     render_png(&Settling { cases }, path)
 }
 
+/// One panel of the figure: `caption`, the cycles of `history` across, 0 to `y_max` up.
+fn panel<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    history: &[FrameMetrics],
+    y_max: f64,
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let x_max = history.last().map_or(1, |m| m.cycle.max(1)) as f64;
+    let mut chart = chart_on(area, caption, 40).build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
+    chart
+        .configure_mesh()
+        .x_desc("cycle")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .label_style(font(12))
+        .draw()?;
+    Ok(chart)
+}
+
 impl Figure for Settling<'_> {
     fn size(&self) -> (u32, u32) {
         (1100, 40 + ROW * self.cases.len() as u32)
     }
 
-    fn draw<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-    ) -> Result<(), Box<dyn std::error::Error>>
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), Box<dyn Error>>
     where
         DB::ErrorType: 'static,
     {
-        root.fill(&WHITE)?;
-        let body = root.titled(
+        let rows = titled_panels(
+            root,
             "Settling: the pattern at phase 0 of every cycle before the export window",
-            font(18),
+            (self.cases.len(), 2),
         )?;
-        let rows = body.split_evenly((self.cases.len(), 2));
-        for (k, rec) in self.cases.iter().enumerate() {
-            let Some(p) = rec.patterns() else { continue };
+        for (k, (rec, p)) in self.cases.iter().enumerate() {
             let h = &p.history;
-            let x_max = h.last().map_or(1, |m| m.cycle.max(1)) as f64;
             let info = rec.case.info();
-            let title = format!(
-                "{}: Gamma {}, f* {} (paper: {})",
+            let caption = format!(
+                "{}: Gamma {}, f* {} (paper: {}); Q2 red, Q4 blue, Q6 green",
                 rec.case, info.gamma, info.f_star, info.pattern
             );
-            let mut q = ChartBuilder::on(&rows[2 * k])
-                .caption(format!("{title}; Q2 red, Q4 blue, Q6 green"), font(14))
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(40)
-                .build_cartesian_2d(0.0..x_max, 0.0..1.0)?;
-            q.configure_mesh()
-                .x_desc("cycle")
-                .x_label_formatter(&|x| format!("{x:.0}"))
-                .label_style(font(12))
-                .draw()?;
-            let colours = [
-                RGBColor(200, 30, 30),
-                RGBColor(20, 90, 200),
-                RGBColor(20, 140, 60),
-            ];
+            let mut q = panel(&rows[2 * k], &caption, h, 1.0)?;
             let pick: [fn(&FrameMetrics) -> f64; 3] =
                 [|m| m.metrics.q2, |m| m.metrics.q4, |m| m.metrics.q6];
-            for (colour, f) in colours.into_iter().zip(pick) {
+            for (colour, f) in COLORS[1..].iter().zip(pick) {
                 q.draw_series(LineSeries::new(
                     h.iter().map(|m| (m.cycle as f64, f(m))),
                     colour.stroke_width(1),
                 ))?;
             }
             let c_max = h.iter().map(|m| m.metrics.contrast).fold(0.0, f64::max);
-            let mut c = ChartBuilder::on(&rows[2 * k + 1])
-                .caption(format!("{}: contrast (d)", rec.case), font(14))
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(40)
-                .build_cartesian_2d(0.0..x_max, 0.0..(1.1 * c_max).max(1e-3))?;
-            c.configure_mesh()
-                .x_desc("cycle")
-                .x_label_formatter(&|x| format!("{x:.0}"))
-                .label_style(font(12))
-                .draw()?;
+            let caption = format!("{}: contrast (d)", rec.case);
+            let mut c = panel(&rows[2 * k + 1], &caption, h, (1.1 * c_max).max(1e-3))?;
             c.draw_series(LineSeries::new(
                 h.iter().map(|m| (m.cycle as f64, m.metrics.contrast)),
-                BLACK.stroke_width(1),
+                COLORS[0].stroke_width(1),
             ))?;
         }
         Ok(())

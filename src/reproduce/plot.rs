@@ -18,7 +18,7 @@ type PlotResult = Result<(), Box<dyn Error>>;
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 const FONT_NAME: &str = "sans-serif";
 
-const COLORS: [RGBColor; 4] = [
+pub(crate) const COLORS: [RGBColor; 4] = [
     RGBColor(0, 0, 0),
     RGBColor(200, 30, 30),
     RGBColor(20, 90, 200),
@@ -119,7 +119,7 @@ pub(crate) fn font(size: u32) -> TextStyle<'static> {
 }
 
 /// A chart on `area` with the figures' caption font, margin and label areas.
-fn chart_on<'a, DB: DrawingBackend>(
+pub(crate) fn chart_on<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,
     y_label_area: u32,
@@ -133,7 +133,7 @@ fn chart_on<'a, DB: DrawingBackend>(
 }
 
 /// Clear `root`, put the figure's title on it and split the rest into `rows` x `cols` panels.
-fn titled_panels<DB: DrawingBackend>(
+pub(crate) fn titled_panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
     (rows, cols): (usize, usize),
