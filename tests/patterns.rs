@@ -7,7 +7,6 @@ use std::sync::{Arc, Mutex};
 
 use sidewall::config::{parse_set, LayerCase};
 use sidewall::patterns::{self, CaseDir, PatternsSpec};
-use sidewall::run::Summary;
 
 fn dir(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("sidewall-patterns-{}-{name}", std::process::id()));
@@ -143,25 +142,58 @@ fn an_interrupted_case_continues_to_the_same_end() {
     let first = patterns::run(&s, &quiet).unwrap();
     watcher.join().unwrap();
     assert_eq!(first.interrupted, vec![LayerCase::G]);
-    let s = PatternsSpec {
-        stop: Arc::new(AtomicBool::new(false)),
-        ..s
+    // The same checkpoint as one written before checkpoints kept the CPU time.
+    let old = dir("parts-old");
+    std::fs::create_dir_all(CaseDir::new(&old, LayerCase::G).0).unwrap();
+    let ckpt = CaseDir::new(&parts, LayerCase::G).checkpoint();
+    let mut table: toml::Table = std::fs::read_to_string(&ckpt).unwrap().parse().unwrap();
+    let observers = table["observers"].as_table_mut().unwrap();
+    assert!(observers.remove("patterns_cpu_time").is_some());
+    std::fs::write(
+        CaseDir::new(&old, LayerCase::G).checkpoint(),
+        toml::to_string(&table).unwrap(),
+    )
+    .unwrap();
+    let resume = |out: &std::path::Path| {
+        let s = PatternsSpec {
+            stop: Arc::new(AtomicBool::new(false)),
+            ..spec(out, &[LayerCase::G], 10)
+        };
+        assert_eq!(patterns::run(&s, &quiet).unwrap().done, vec![LayerCase::G]);
     };
-    let second = patterns::run(&s, &quiet).unwrap();
-    assert_eq!(second.done, vec![LayerCase::G]);
-    let summary = |d: &std::path::Path| -> Summary {
-        let rec: patterns::CaseRecord = serde_json::from_str(
+    resume(&parts);
+    resume(&old);
+    let record = |d: &std::path::Path| -> patterns::CaseRecord {
+        serde_json::from_str(
             &std::fs::read_to_string(CaseDir::new(d, LayerCase::G).summary()).unwrap(),
         )
-        .unwrap();
-        rec.summary.without_timings()
+        .unwrap()
     };
+    let summary = |d: &std::path::Path| record(d).summary.without_timings();
     assert_eq!(summary(&parts), summary(&whole));
+    assert_eq!(summary(&old), summary(&whole));
+    // One thread's CPU time over both calls: positive, not more than their wall time; unknown
+    // in part (a lower bound) when the first call's was not kept.
+    for (d, complete) in [(&whole, true), (&parts, true), (&old, false)] {
+        let rec = record(d);
+        let cpu = rec.cpu_time.unwrap();
+        assert_eq!(cpu.complete, complete, "{}", d.display());
+        assert!(cpu.seconds > 0.0);
+        assert!(
+            cpu.seconds <= rec.wall_time_total_s + 1e-3,
+            "{cpu:?} {}",
+            rec.wall_time_total_s
+        );
+    }
+    let report = |d: &std::path::Path| std::fs::read_to_string(d.join("report.md")).unwrap();
+    assert!(report(&parts).contains("collisions per CPU second"));
+    assert!(report(&old).contains("; CPU time at least "));
     let t =
         |d: &std::path::Path| std::fs::read(CaseDir::new(d, LayerCase::G).trajectory()).unwrap();
     assert_eq!(t(&parts), t(&whole));
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&parts);
+    let _ = std::fs::remove_dir_all(&old);
 }
 
 #[test]

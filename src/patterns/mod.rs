@@ -5,7 +5,7 @@
 //! Fig. 1, and the benchmark's `manifest.json`).
 //!
 //! Layout of the output directory: `CASE/summary.json` (the run's summary, its total wall
-//! time over every call, written when the case is done), `CASE/trajectory.npz`,
+//! time and the simulation thread's CPU time over every call, written when the case is done), `CASE/trajectory.npz`,
 //! `CASE/checkpoint.toml` (kept: the state at the end), `CASE/panels.json` (the fields the
 //! montage draws), `CASE/layer-from-CYCLE.rrd` with `--record`; `report.md`, `montage.png`,
 //! `manifest.json`.
@@ -106,6 +106,10 @@ pub struct CaseRecord {
     pub case: LayerCase,
     /// Wall-clock seconds of the simulation over every call that ran it.
     pub wall_time_total_s: f64,
+    /// CPU time of the simulation thread over the calls that ran it (summaries written before
+    /// 2026-12-24 have none).
+    #[serde(default)]
+    pub cpu_time: Option<CpuTime>,
     /// The cycle the export starts at, and its length.
     pub settled_cycle: u64,
     pub export_cycles: u64,
@@ -272,6 +276,7 @@ fn run_case(
     });
     let end = setup.params.cycles;
     let mut progress = CaseProgress::new(case, end, log);
+    let mut cpu = CpuClock::new(matches!(start, Start::Fresh));
     let plan = RunPlan {
         start,
         record,
@@ -286,7 +291,7 @@ fn run_case(
         stop: spec.stop.clone(),
         ..RunPlan::new(setup, length)
     };
-    let done = plan::execute(plan, &mut [&mut progress])?;
+    let done = plan::execute(plan, &mut [&mut progress, &mut cpu])?;
     if let Some(Err(e)) = &done.recording {
         log(&format!("case {case}: the recording failed: {e}"));
     }
@@ -301,6 +306,7 @@ fn run_case(
     let record = CaseRecord {
         case,
         wall_time_total_s: progress.total_wall_s(),
+        cpu_time: Some(cpu.total()),
         settled_cycle: end - export_cycles,
         export_cycles,
         summary: done.summary.clone(),
@@ -472,4 +478,82 @@ impl Observer for CaseProgress<'_> {
             .ok_or_else(|| "the saved wall time is not a number".to_string())?;
         Ok(())
     }
+}
+
+/// The CPU time of the simulation thread over the calls that ran a case.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CpuTime {
+    pub seconds: f64,
+    /// Whether every call was measured (checkpoints written before 2026-12-24 keep only the
+    /// wall time): if not, `seconds` is a lower bound.
+    pub complete: bool,
+}
+
+/// The CPU time of the simulation thread over every call that ran a case, kept in checkpoints
+/// beside the wall time: the wall time of a case depends on what else the machine ran, its CPU
+/// time much less.
+struct CpuClock {
+    /// The thread's CPU time when this call began (`None`: the clock is not available).
+    started: Option<f64>,
+    /// The calls before this one.
+    before: CpuTime,
+}
+
+impl CpuClock {
+    /// `fresh`: the case starts from nothing; otherwise the earlier calls' time comes from the
+    /// checkpoint, and stays unmeasured if the checkpoint has none.
+    fn new(fresh: bool) -> CpuClock {
+        CpuClock {
+            started: thread_cpu_s(),
+            before: CpuTime {
+                seconds: 0.0,
+                complete: fresh,
+            },
+        }
+    }
+
+    fn total(&self) -> CpuTime {
+        let now = self.started.zip(thread_cpu_s()).map(|(a, b)| b - a);
+        CpuTime {
+            seconds: self.before.seconds + now.unwrap_or(0.0),
+            complete: self.before.complete && now.is_some(),
+        }
+    }
+}
+
+impl Observer for CpuClock {
+    fn save(&self) -> Option<(String, toml::Value)> {
+        let t = self.total();
+        let mut table = toml::Table::new();
+        table.insert("seconds".into(), toml::Value::Float(t.seconds));
+        table.insert("complete".into(), toml::Value::Boolean(t.complete));
+        Some(("patterns_cpu_time".into(), toml::Value::Table(table)))
+    }
+
+    fn load(&mut self, _name: &str, state: &toml::Value) -> Result<(), String> {
+        let seconds = state
+            .get("seconds")
+            .and_then(toml::Value::as_float)
+            .filter(|s| s.is_finite() && *s >= 0.0);
+        let complete = state.get("complete").and_then(toml::Value::as_bool);
+        let (Some(seconds), Some(complete)) = (seconds, complete) else {
+            return Err(
+                "the saved CPU time is not a table of `seconds` (>= 0) and `complete`".into(),
+            );
+        };
+        self.before = CpuTime { seconds, complete };
+        Ok(())
+    }
+}
+
+/// The calling thread's CPU time in seconds (`CLOCK_THREAD_CPUTIME_ID`), `None` if the system
+/// does not give it.
+fn thread_cpu_s() -> Option<f64> {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then_some(ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
 }

@@ -161,7 +161,7 @@ fn correlations(cases: &[(CaseRecord, Option<Panels>)]) -> String {
                 .collect();
             let _ = writeln!(
                 s,
-                "- {}: {}; clearest phase {} of {}; window cycles {} to {}, {} frames; collisions per ball and cycle {:.1}",
+                "- {}: {}; clearest phase {} of {}; window cycles {} to {}, {} frames; collisions per ball and cycle {:.1}{}",
                 rec.case,
                 lags.join(", "),
                 x.clearest.phase,
@@ -170,11 +170,28 @@ fn correlations(cases: &[(CaseRecord, Option<Panels>)]) -> String {
                 x.window_first_cycle + x.window_cycles,
                 x.window_frames,
                 rec.summary.collisions as f64
-                    / (rec.summary.parameters.n as f64 * rec.summary.cycles.value().max(1.0))
+                    / (rec.summary.parameters.n as f64 * rec.summary.cycles.value().max(1.0)),
+                cpu_time(rec)
             );
         }
     }
     s
+}
+
+/// The simulation thread's CPU time of a case and its collisions per CPU second, when measured.
+fn cpu_time(rec: &CaseRecord) -> String {
+    match rec.cpu_time {
+        Some(t) if t.complete => format!(
+            "; CPU time {:.0} s, {:.3e} collisions per CPU second",
+            t.seconds,
+            rec.summary.collisions as f64 / t.seconds.max(1e-9)
+        ),
+        Some(t) => format!(
+            "; CPU time at least {:.0} s (calls before 2026-12-24 did not measure it)",
+            t.seconds
+        ),
+        None => String::new(),
+    }
 }
 
 /// Per case, the last two blocks of cycles before the window (settling.rs).
