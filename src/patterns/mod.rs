@@ -106,8 +106,8 @@ pub struct CaseRecord {
     pub case: LayerCase,
     /// Wall-clock seconds of the simulation over every call that ran it.
     pub wall_time_total_s: f64,
-    /// CPU time of the simulation thread over the calls that ran it (summaries written before
-    /// 2026-12-24 have none).
+    /// CPU time of the simulation thread over the calls that ran it (summaries of older
+    /// versions have none).
     #[serde(default)]
     pub cpu_time: Option<CpuTime>,
     /// The cycle the export starts at, and its length.
@@ -484,8 +484,8 @@ impl Observer for CaseProgress<'_> {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CpuTime {
     pub seconds: f64,
-    /// Whether every call was measured (checkpoints written before 2026-12-24 keep only the
-    /// wall time): if not, `seconds` is a lower bound.
+    /// Whether every call was measured (checkpoints of older versions keep only the wall
+    /// time): if not, `seconds` is a lower bound.
     pub complete: bool,
 }
 

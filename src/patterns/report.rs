@@ -187,7 +187,7 @@ fn cpu_time(rec: &CaseRecord) -> String {
             rec.summary.collisions as f64 / t.seconds.max(1e-9)
         ),
         Some(t) => format!(
-            "; CPU time at least {:.0} s (calls before 2026-12-24 did not measure it)",
+            "; CPU time at least {:.0} s (a call by an older version did not measure it)",
             t.seconds
         ),
         None => String::new(),
