@@ -413,8 +413,9 @@ fn panels_of(watch: &crate::pattern::PatternWatch, end: u64) -> Panels {
     }
 }
 
-/// A case's progress on stderr (about once a minute, at cycle boundaries) and its wall time over
-/// every call (kept in checkpoints).
+/// A case's progress on stderr (about once a minute, at cycle boundaries: its cycle, collisions,
+/// rate, most negative gap so far and time to go) and its wall time over every call (kept in
+/// checkpoints).
 struct CaseProgress<'a> {
     case: LayerCase,
     end: u64,
@@ -460,8 +461,9 @@ impl Observer for CaseProgress<'_> {
         let per_cycle = wall / (obs.time.cycle - c0).max(1) as f64;
         let eta_min = per_cycle * self.end.saturating_sub(obs.time.cycle) as f64 / 60.0;
         (self.log)(&format!(
-            "case {}: cycle {} of {}, {collisions} collisions, {rate:.3e}/s, about {eta_min:.0} min to go",
-            self.case, obs.time.cycle, self.end
+            "case {}: cycle {} of {}, {collisions} collisions, {rate:.3e}/s, min gap {:.1e} d, \
+             about {eta_min:.0} min to go",
+            self.case, obs.time.cycle, self.end, obs.stats.min_gap
         ));
     }
 
