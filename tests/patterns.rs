@@ -191,6 +191,7 @@ fn an_interrupted_case_continues_to_the_same_end() {
     let t =
         |d: &std::path::Path| std::fs::read(CaseDir::new(d, LayerCase::G).trajectory()).unwrap();
     assert_eq!(t(&parts), t(&whole));
+    assert_eq!(t(&old), t(&whole));
     let _ = std::fs::remove_dir_all(&whole);
     let _ = std::fs::remove_dir_all(&parts);
     let _ = std::fs::remove_dir_all(&old);

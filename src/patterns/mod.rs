@@ -5,10 +5,10 @@
 //! Fig. 1, and the benchmark's `manifest.json`).
 //!
 //! Layout of the output directory: `CASE/summary.json` (the run's summary, its total wall
-//! time and the simulation thread's CPU time over every call, written when the case is done), `CASE/trajectory.npz`,
-//! `CASE/checkpoint.toml` (kept: the state at the end), `CASE/panels.json` (the fields the
-//! montage draws), `CASE/layer-from-CYCLE.rrd` with `--record`; `report.md`, `montage.png`,
-//! `manifest.json`.
+//! time and the simulation thread's CPU time over every call, written when the case is done),
+//! `CASE/trajectory.npz`, `CASE/checkpoint.toml` (kept: the state at the end),
+//! `CASE/panels.json` (the fields the montage draws), `CASE/layer-from-CYCLE.rrd` with
+//! `--record`; `report.md`, `montage.png`, `settling.png`, `manifest.json`.
 
 mod montage;
 pub mod paper;
