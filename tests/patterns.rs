@@ -219,3 +219,27 @@ fn a_second_run_of_a_case_in_progress_is_refused_before_it_runs() {
     assert_eq!(done.done, vec![LayerCase::H, LayerCase::Cd]);
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_case_done_is_in_the_report_while_the_next_one_runs() {
+    let out = dir("early-report");
+    let mut s = spec(&out, &[LayerCase::H, LayerCase::G], 9);
+    s.jobs = 1;
+    let report = out.join("report.md");
+    let g_done = CaseDir::new(&out, LayerCase::G).summary();
+    let watcher = std::thread::spawn(move || loop {
+        let text = std::fs::read_to_string(&report).unwrap_or_default();
+        if text.contains("| h ours |") {
+            // Whether panel g (run after h, on the one job) had finished when h was reported.
+            return g_done.exists();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    });
+    let outcome = patterns::run(&s, &quiet).unwrap();
+    assert_eq!(outcome.done, vec![LayerCase::H, LayerCase::G]);
+    assert!(
+        !watcher.join().unwrap(),
+        "h was reported only once g was done"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

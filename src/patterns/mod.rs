@@ -211,6 +211,7 @@ pub fn run(
     create_dir(&spec.out)?;
     let outcome = Mutex::new(PatternsOutcome::default());
     let next = AtomicUsize::new(0);
+    let report_lock = Mutex::new(());
     let jobs = spec.jobs.clamp(1, setups.len().max(1));
     log(&format!(
         "patterns: {} case(s) on {jobs} job(s) into {}",
@@ -228,6 +229,16 @@ pub fn run(
                     return;
                 };
                 let result = run_case(spec, *case, setup, log);
+                if let Ok(true) = result {
+                    // The report shows a case as soon as it is done, not only when the call's
+                    // last case is (a chain of cases runs for days); one writer at a time.
+                    let _one = report_lock.lock();
+                    if let Err(e) = write_report(&spec.out) {
+                        log(&format!(
+                            "case {case}: the report could not be written: {e}"
+                        ));
+                    }
+                }
                 if let Ok(mut o) = outcome.lock() {
                     match result {
                         Ok(true) => o.done.push(*case),
