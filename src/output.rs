@@ -51,9 +51,9 @@ pub fn create_dir(dir: &Path) -> Result<(), OutputError> {
     })
 }
 
-/// Write a file atomically: to a temporary name beside it, synced, then rename. A target that exists
-/// but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO) is written directly: renaming
-/// over it would replace the device or pipe.
+/// Write a file atomically: to a temporary name beside it, synced, then rename. A target that
+/// exists but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO) is written directly:
+/// renaming over it would replace the device or pipe.
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), OutputError> {
     write_atomic_bytes(path, text.as_bytes())
 }

@@ -229,7 +229,7 @@ pub fn run(
                     return;
                 };
                 let result = run_case(spec, *case, setup, log);
-                if let Ok(true) = result {
+                if let Ok(CaseEnd::Ran) = result {
                     // The report shows a case as soon as it is done, not only when the call's
                     // last case is (a chain of cases runs for days); one writer at a time.
                     let _one = report_lock.lock();
@@ -241,8 +241,8 @@ pub fn run(
                 }
                 if let Ok(mut o) = outcome.lock() {
                     match result {
-                        Ok(true) => o.done.push(*case),
-                        Ok(false) => o.interrupted.push(*case),
+                        Ok(CaseEnd::Ran | CaseEnd::Kept) => o.done.push(*case),
+                        Ok(CaseEnd::Interrupted) => o.interrupted.push(*case),
                         Err(e) => {
                             log(&format!("case {case}: failed: {e}"));
                             o.failed.push((*case, e.to_string()));
@@ -259,17 +259,27 @@ pub fn run(
     Ok(outcome)
 }
 
-/// Run (or continue, or skip) one case. `Ok(true)`: done; `Ok(false)`: interrupted.
+/// How a call left a case.
+enum CaseEnd {
+    /// Done by this call.
+    Ran,
+    /// Done before, kept.
+    Kept,
+    /// Stopped with a checkpoint, to be continued.
+    Interrupted,
+}
+
+/// Run (or continue, or skip) one case.
 fn run_case(
     spec: &PatternsSpec,
     case: LayerCase,
     setup: &Setup,
     log: &(dyn Fn(&str) + Sync),
-) -> Result<bool, PatternsError> {
+) -> Result<CaseEnd, PatternsError> {
     let dir = CaseDir::new(&spec.out, case);
     if dir.finished().is_some() {
         log(&format!("case {case}: done before, kept"));
-        return Ok(true);
+        return Ok(CaseEnd::Kept);
     }
     create_dir(&dir.0)?;
     let _lock = CaseLock::take(&dir.0)?;
@@ -312,7 +322,7 @@ fn run_case(
             done.summary.cycles,
             dir.checkpoint().display()
         ));
-        return Ok(false);
+        return Ok(CaseEnd::Interrupted);
     }
     let record = CaseRecord {
         case,
@@ -323,7 +333,7 @@ fn run_case(
         summary: done.summary.clone(),
     };
     save_case(&dir, &done, record, log)?;
-    Ok(true)
+    Ok(CaseEnd::Ran)
 }
 
 /// Where a case starts: its checkpoint (of a run with the same parameters), or afresh.
