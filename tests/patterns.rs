@@ -130,7 +130,7 @@ fn an_interrupted_case_continues_to_the_same_end() {
     patterns::run(&spec(&whole, &[LayerCase::G], 10), &quiet).unwrap();
     let parts = dir("parts");
     let s = spec(&parts, &[LayerCase::G], 10);
-    // Stop the first call once its first checkpoint (cycle 1 of 10) is on disk.
+    // Stop the first call once its first checkpoint (at the start, cycle 0 of 10) is on disk.
     let stop = s.stop.clone();
     let ckpt = CaseDir::new(&parts, LayerCase::G).checkpoint();
     let watcher = std::thread::spawn(move || {
@@ -142,6 +142,13 @@ fn an_interrupted_case_continues_to_the_same_end() {
     let first = patterns::run(&s, &quiet).unwrap();
     watcher.join().unwrap();
     assert_eq!(first.interrupted, vec![LayerCase::G]);
+    // The report says how far it is: stopped before the end of its 10 cycles.
+    let report = std::fs::read_to_string(parts.join("report.md")).unwrap();
+    let at = report
+        .split_once("g (in progress, cycle ")
+        .and_then(|(_, rest)| rest.split_once(" of 10: "))
+        .and_then(|(k, _)| k.parse::<u64>().ok());
+    assert!(at.is_some_and(|k| k < 10), "{report}");
     // The same checkpoint as one written before checkpoints kept the CPU time.
     let old = dir("parts-old");
     std::fs::create_dir_all(CaseDir::new(&old, LayerCase::G).0).unwrap();

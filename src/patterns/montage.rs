@@ -31,10 +31,16 @@ const LAYOUT: [(&str, LayerCase, usize); 8] = [
 
 struct Montage<'a> {
     cases: &'a [(CaseRecord, Option<Panels>)],
+    /// What the cases not done are at ("in progress, cycle 129 of 304", "not started").
+    pending: &'a [(LayerCase, String)],
 }
 
-pub(super) fn write(path: &Path, cases: &[(CaseRecord, Option<Panels>)]) -> Result<(), String> {
-    render_png(&Montage { cases }, path)
+pub(super) fn write(
+    path: &Path,
+    cases: &[(CaseRecord, Option<Panels>)],
+    pending: &[(LayerCase, String)],
+) -> Result<(), String> {
+    render_png(&Montage { cases, pending }, path)
 }
 
 impl Figure for Montage<'_> {
@@ -76,7 +82,11 @@ impl Figure for Montage<'_> {
                         .map_or("no period".into(), |t| format!("f/{t}")),
                     s.clearest.wavelength
                 ),
-                None => "not run yet".into(),
+                None => self
+                    .pending
+                    .iter()
+                    .find(|(c, _)| c == case)
+                    .map_or_else(|| "not run yet".into(), |(_, state)| state.clone()),
             };
             let cycle = field.map_or(String::new(), |(_, c, _)| format!(" (cycle {c})"));
             root.draw(&Text::new(

@@ -28,25 +28,38 @@ pub fn write_report(out: &Path) -> Result<(), String> {
             Some((rec, panels))
         })
         .collect();
-    let pending: Vec<String> = LayerCase::ALL
+    let pending: Vec<(LayerCase, String, String)> = LayerCase::ALL
         .iter()
         .filter(|c| !cases.iter().any(|(r, _)| r.case == **c))
-        .map(|c| {
-            let dir = CaseDir::new(out, *c);
-            if dir.checkpoint().is_file() {
-                format!("{c} (in progress: {})", dir.checkpoint().display())
-            } else {
-                format!("{c} (not started)")
-            }
+        .map(|&c| {
+            let dir = CaseDir::new(out, c);
+            let (state, line) = match (dir.checkpoint().is_file(), dir.progress()) {
+                (true, Some((cycle, end))) => {
+                    let state = format!("in progress, cycle {cycle} of {end}");
+                    let line = format!("{c} ({state}: {})", dir.checkpoint().display());
+                    (state, line)
+                }
+                (true, None) => (
+                    "in progress".to_string(),
+                    format!("{c} (in progress: {})", dir.checkpoint().display()),
+                ),
+                (false, _) => ("not started".to_string(), format!("{c} (not started)")),
+            };
+            (c, state, line)
         })
         .collect();
-    write_atomic(&out.join("report.md"), &markdown(&cases, &pending)).map_err(|e| e.to_string())?;
+    let lines: Vec<String> = pending.iter().map(|(_, _, l)| l.clone()).collect();
+    let states: Vec<(LayerCase, String)> = pending
+        .into_iter()
+        .map(|(c, state, _)| (c, state))
+        .collect();
+    write_atomic(&out.join("report.md"), &markdown(&cases, &lines)).map_err(|e| e.to_string())?;
     write_atomic(
         &out.join("manifest.json"),
         &serde_json::to_string_pretty(&manifest(&cases)).map_err(|e| e.to_string())?,
     )
     .map_err(|e| e.to_string())?;
-    montage::write(&out.join("montage.png"), &cases)?;
+    montage::write(&out.join("montage.png"), &cases, &states)?;
     let records: Vec<&CaseRecord> = cases.iter().map(|(r, _)| r).collect();
     settling::write(&out.join("settling.png"), &records)
 }
