@@ -397,33 +397,20 @@ impl Trajectory {
 
 /// Read an NPZ written by [`TrajectoryExport`].
 pub fn read(path: &Path) -> Result<Trajectory, TrajectoryError> {
-    let rerr = |message: String| TrajectoryError::Read {
-        path: path.to_path_buf(),
-        message,
-    };
-    let file = File::open(path).map_err(|e| rerr(e.to_string()))?;
-    let mut zip = zip::ZipArchive::new(BufReader::new(file)).map_err(|e| rerr(e.to_string()))?;
+    let mut zip = open_npz(path)?;
     let mut arrays = Vec::new();
     let mut collision_counts = Vec::new();
     for array in ARRAYS {
-        let mut member = zip
-            .by_name(&format!("{array}.npy"))
-            .map_err(|e| rerr(format!("{array}: {e}")))?;
-        let mut bytes = Vec::with_capacity(member.size() as usize);
-        member
-            .read_to_end(&mut bytes)
-            .map_err(|e| rerr(format!("{array}: {e}")))?;
-        let npy = npyz::NpyFile::new(std::io::Cursor::new(bytes))
-            .map_err(|e| rerr(format!("{array}: {e}")))?;
+        let npy = member(&mut zip, path, array)?;
         let shape = npy.shape().to_vec();
         if array == "collision_counts" {
             collision_counts = npy
                 .into_vec::<i64>()
-                .map_err(|e| rerr(format!("{array}: {e}")))?;
+                .map_err(|e| read_err(path, format!("{array}: {e}")))?;
         } else {
             let values = npy
                 .into_vec::<f64>()
-                .map_err(|e| rerr(format!("{array}: {e}")))?;
+                .map_err(|e| read_err(path, format!("{array}: {e}")))?;
             arrays.push((array.to_string(), shape, values));
         }
     }
@@ -431,4 +418,59 @@ pub fn read(path: &Path) -> Result<Trajectory, TrajectoryError> {
         arrays,
         collision_counts,
     })
+}
+
+/// The window's collisions of each kind (ball_ball, stationary_wall, bottom_plate), summed over
+/// an NPZ's `collision_counts`; only that member is read, not the frames.
+pub fn read_collision_totals(path: &Path) -> Result<[i64; 3], TrajectoryError> {
+    let mut zip = open_npz(path)?;
+    let npy = member(&mut zip, path, "collision_counts")?;
+    if npy.shape().len() != 2 || npy.shape()[1] != 3 {
+        return Err(read_err(
+            path,
+            format!(
+                "collision_counts has shape {:?}, not (frames - 1, 3)",
+                npy.shape()
+            ),
+        ));
+    }
+    let counts = npy
+        .into_vec::<i64>()
+        .map_err(|e| read_err(path, format!("collision_counts: {e}")))?;
+    let mut total = [0i64; 3];
+    for row in counts.chunks_exact(3) {
+        for (t, c) in total.iter_mut().zip(row) {
+            *t += c;
+        }
+    }
+    Ok(total)
+}
+
+fn read_err(path: &Path, message: String) -> TrajectoryError {
+    TrajectoryError::Read {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+fn open_npz(path: &Path) -> Result<zip::ZipArchive<BufReader<File>>, TrajectoryError> {
+    let file = File::open(path).map_err(|e| read_err(path, e.to_string()))?;
+    zip::ZipArchive::new(BufReader::new(file)).map_err(|e| read_err(path, e.to_string()))
+}
+
+/// One `.npy` member of the archive, read into memory.
+fn member(
+    zip: &mut zip::ZipArchive<BufReader<File>>,
+    path: &Path,
+    array: &str,
+) -> Result<npyz::NpyFile<std::io::Cursor<Vec<u8>>>, TrajectoryError> {
+    let mut member = zip
+        .by_name(&format!("{array}.npy"))
+        .map_err(|e| read_err(path, format!("{array}: {e}")))?;
+    let mut bytes = Vec::with_capacity(member.size() as usize);
+    member
+        .read_to_end(&mut bytes)
+        .map_err(|e| read_err(path, format!("{array}: {e}")))?;
+    npyz::NpyFile::new(std::io::Cursor::new(bytes))
+        .map_err(|e| read_err(path, format!("{array}: {e}")))
 }

@@ -7,6 +7,7 @@ use std::sync::{Arc, Mutex};
 
 use sidewall::config::{parse_set, LayerCase};
 use sidewall::patterns::{self, CaseDir, PatternsSpec};
+use sidewall::trajectory;
 
 fn dir(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("sidewall-patterns-{}-{name}", std::process::id()));
@@ -47,6 +48,19 @@ fn the_report_lists_the_cases_done_and_a_second_call_keeps_them() {
         assert!(report.contains(row), "{row} missing:\n{report}");
     }
     assert!(report.contains("Not done yet: a (not started)"));
+    // Collisions per period over the window, 2 N_bb + N_wall + N_bottom, from the trajectory's
+    // counts (h: 8 cycles exported, from cycle 1).
+    let t = trajectory::read(&CaseDir::new(&out, LayerCase::H).trajectory()).unwrap();
+    let kind = |k: usize| -> i64 { t.collision_counts.iter().skip(k).step_by(3).sum() };
+    let per_period = (2 * kind(0) + kind(1) + kind(2)) as f64 / 8.0;
+    assert!(kind(0) > 0 && kind(2) > 0);
+    let line = format!(
+        "- h: {:.3} M over cycles 1 to 9 (per period: ball-ball {:.3} M",
+        per_period / 1e6,
+        kind(0) as f64 / 8.0 / 1e6
+    );
+    assert!(report.contains(&line), "{line} missing:\n{report}");
+    assert!(report.contains("not compared: the reference is of N = 60000"));
     let png = std::fs::read(out.join("montage.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let png = std::fs::read(out.join("settling.png")).unwrap();

@@ -97,3 +97,35 @@ pub fn panels(case: LayerCase) -> Vec<PaperPanel> {
         .copied()
         .collect()
 }
+
+/// The 1998 code's collision rate in the benchmark's reference run of a case
+/// (cbizon/granular_benchmark, `reference/generated-300/CASE/run.log`): the closing line's
+/// "total number of collisions/Period", the sum of the balls' counters over the run's last leg
+/// divided by its periods, so 2 N_bb + N_wall + N_bottom per period, at N = 60 000 (the
+/// values as the logs print them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceRate {
+    /// The leg's cycles (its start time times the frequency, from the log's first lines, to
+    /// the run's end).
+    pub cycles: (u64, u64),
+    pub per_period: f64,
+}
+
+/// The reference run's rate of a case; none for panel e, on which the 1998 code aborts.
+pub fn reference_rate(case: LayerCase) -> Option<ReferenceRate> {
+    let r = |first, last, per_period| {
+        Some(ReferenceRate {
+            cycles: (first, last),
+            per_period,
+        })
+    };
+    match case {
+        LayerCase::A => r(220, 300, 28211095.7625),
+        LayerCase::B => r(220, 300, 13323844.1625),
+        LayerCase::Cd => r(270, 300, 14196553.1),
+        LayerCase::E => None,
+        LayerCase::F => r(294, 300, 22909612.833333),
+        LayerCase::G => r(220, 300, 8767415.7),
+        LayerCase::H => r(220, 300, 6941813.9125),
+    }
+}

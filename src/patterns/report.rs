@@ -9,10 +9,11 @@ use std::path::Path;
 
 use serde_json::json;
 
-use super::paper::panels;
+use super::paper::{panels, reference_rate};
 use super::{montage, settling, CaseDir, CaseRecord, Panels};
 use crate::config::LayerCase;
 use crate::output::write_atomic;
+use crate::trajectory;
 
 /// Write `report.md`, `montage.png`, `settling.png` and `manifest.json` into `out` from the
 /// cases done there.
@@ -48,12 +49,23 @@ pub fn write_report(out: &Path) -> Result<(), String> {
             (c, state, line)
         })
         .collect();
+    let totals: Vec<(LayerCase, Result<[i64; 3], String>)> = cases
+        .iter()
+        .map(|(r, _)| {
+            let path = CaseDir::new(out, r.case).trajectory();
+            (
+                r.case,
+                trajectory::read_collision_totals(&path).map_err(|e| e.to_string()),
+            )
+        })
+        .collect();
     let lines: Vec<String> = pending.iter().map(|(_, _, l)| l.clone()).collect();
     let states: Vec<(LayerCase, String)> = pending
         .into_iter()
         .map(|(c, state, _)| (c, state))
         .collect();
-    write_atomic(&out.join("report.md"), &markdown(&cases, &lines)).map_err(|e| e.to_string())?;
+    write_atomic(&out.join("report.md"), &markdown(&cases, &totals, &lines))
+        .map_err(|e| e.to_string())?;
     write_atomic(
         &out.join("manifest.json"),
         &serde_json::to_string_pretty(&manifest(&cases)).map_err(|e| e.to_string())?,
@@ -66,7 +78,11 @@ pub fn write_report(out: &Path) -> Result<(), String> {
 
 /// report.md: what the pattern runs measure and how, the table of the cases, the correlations,
 /// what is pending (most of its lines are the text that explains the table).
-fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> String {
+fn markdown(
+    cases: &[(CaseRecord, Option<Panels>)],
+    totals: &[(LayerCase, Result<[i64; 3], String>)],
+    pending: &[String],
+) -> String {
     let mut s = String::from(
         "# The 1998 layer: Bizon et al., PRL 80, 57 (1998), Fig. 1\n\n\
          Each case ran from a fresh start to its settled cycle and through its export cycles \
@@ -84,6 +100,7 @@ fn markdown(cases: &[(CaseRecord, Option<Panels>)], pending: &[String]) -> Strin
     );
     s.push_str(&case_table(cases));
     s.push_str(&correlations(cases));
+    s.push_str(&collision_rates(cases, totals));
     s.push_str(&settling_lines(cases));
     if !pending.is_empty() {
         let _ = writeln!(s, "\nNot done yet: {}.", pending.join(", "));
@@ -187,6 +204,58 @@ fn correlations(cases: &[(CaseRecord, Option<Panels>)]) -> String {
                 cpu_time(rec)
             );
         }
+    }
+    s
+}
+
+/// Per case, its collisions per period over the window beside the 1998 code's reference run.
+fn collision_rates(
+    cases: &[(CaseRecord, Option<Panels>)],
+    totals: &[(LayerCase, Result<[i64; 3], String>)],
+) -> String {
+    if cases.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from(
+        "\nCollisions per period over the window, 2 N_bb + N_wall + N_bottom (the trajectory's \
+         `collision_counts`), beside the 1998 code's reference run: the rate its log ends with \
+         (cbizon/granular_benchmark, `reference/generated-300/CASE/run.log`; the sum of the \
+         balls' counters, which count a ball-ball collision for both balls), over the run's \
+         last leg, at N = 60000:\n\n",
+    );
+    for (rec, _) in cases {
+        let Some((_, total)) = totals.iter().find(|(c, _)| *c == rec.case) else {
+            continue;
+        };
+        let line = match total {
+            Ok([bb, wall, bottom]) => {
+                let periods = rec.export_cycles.max(1) as f64;
+                let ours = (2 * bb + wall + bottom) as f64 / periods;
+                let theirs = match reference_rate(rec.case) {
+                    Some(r) if rec.summary.parameters.n == 60000 => format!(
+                        "; the 1998 code {:.3} M over cycles {}-{}: {:+.1} %",
+                        r.per_period / 1e6,
+                        r.cycles.0,
+                        r.cycles.1,
+                        100.0 * (ours / r.per_period - 1.0)
+                    ),
+                    Some(_) => "; not compared: the reference is of N = 60000".to_string(),
+                    None => "; the 1998 code has no reference run of this case (it aborts)".into(),
+                };
+                format!(
+                    "{:.3} M over cycles {} to {} (per period: ball-ball {:.3} M, walls and lid \
+                     {:.3} M, bottom {:.3} M){theirs}",
+                    ours / 1e6,
+                    rec.settled_cycle,
+                    rec.settled_cycle + rec.export_cycles,
+                    *bb as f64 / periods / 1e6,
+                    *wall as f64 / periods / 1e6,
+                    *bottom as f64 / periods / 1e6,
+                )
+            }
+            Err(e) => format!("the trajectory's counts could not be read: {e}"),
+        };
+        let _ = writeln!(s, "- {}: {line}", rec.case);
     }
     s
 }
