@@ -115,6 +115,21 @@ impl Checkpoint {
         })
     }
 
+    /// How far the run in the checkpoint file `path` has got, without decoding its engine
+    /// state: the cycle it continues from (its schedule's next sample) and its last cycle, when
+    /// the run was given in cycles. `None` if the file cannot be read as a checkpoint.
+    pub fn progress(path: &Path) -> Option<(u64, Option<u64>)> {
+        #[derive(Deserialize)]
+        struct Head {
+            #[serde(default)]
+            end_cycle: Option<u64>,
+            schedule: Schedule,
+        }
+        let text = std::fs::read_to_string(path).ok()?;
+        let head: Head = toml::from_str(&text).ok()?;
+        Some((head.schedule.next_sample.0, head.end_cycle))
+    }
+
     pub fn read(path: &Path) -> Result<Checkpoint, CheckpointError> {
         let text = std::fs::read_to_string(path).map_err(|source| CheckpointError::Read {
             path: path.to_path_buf(),

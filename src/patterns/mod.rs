@@ -154,21 +154,13 @@ impl CaseDir {
     pub fn panels(&self) -> PathBuf {
         self.0.join("panels.json")
     }
-    /// How far the case's checkpoint is: (the cycle it continues from, the case's last cycle).
-    /// Only the checkpoint's header and schedule are read, not its engine state.
+    /// How far the case's checkpoint is: (the cycle it continues from, the case's last cycle),
+    /// from [`Checkpoint::progress`](crate::checkpoint::Checkpoint::progress).
     pub fn progress(&self) -> Option<(u64, u64)> {
-        #[derive(Deserialize)]
-        struct Next {
-            next_sample: (u64, u64),
+        match crate::checkpoint::Checkpoint::progress(&self.checkpoint())? {
+            (cycle, Some(end)) => Some((cycle, end)),
+            (_, None) => None,
         }
-        #[derive(Deserialize)]
-        struct Head {
-            end_cycle: Option<u64>,
-            schedule: Next,
-        }
-        let text = std::fs::read_to_string(self.checkpoint()).ok()?;
-        let head: Head = toml::from_str(&text).ok()?;
-        Some((head.schedule.next_sample.0, head.end_cycle?))
     }
     /// The case's record if it is done (summary and trajectory written).
     pub fn finished(&self) -> Option<CaseRecord> {

@@ -7,6 +7,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::report::Pending;
 use super::{CaseRecord, Panels};
 use crate::config::LayerCase;
 use crate::pattern::ramp;
@@ -31,14 +32,13 @@ const LAYOUT: [(&str, LayerCase, usize); 8] = [
 
 struct Montage<'a> {
     cases: &'a [(CaseRecord, Option<Panels>)],
-    /// What the cases not done are at ("in progress, cycle 129 of 304", "not started").
-    pending: &'a [(LayerCase, String)],
+    pending: &'a [Pending],
 }
 
 pub(super) fn write(
     path: &Path,
     cases: &[(CaseRecord, Option<Panels>)],
-    pending: &[(LayerCase, String)],
+    pending: &[Pending],
 ) -> Result<(), String> {
     render_png(&Montage { cases, pending }, path)
 }
@@ -85,8 +85,8 @@ impl Figure for Montage<'_> {
                 None => self
                     .pending
                     .iter()
-                    .find(|(c, _)| c == case)
-                    .map_or_else(|| "not run yet".into(), |(_, state)| state.clone()),
+                    .find(|p| p.case == *case)
+                    .map_or_else(|| "not run yet".into(), |p| p.state.clone()),
             };
             let cycle = field.map_or(String::new(), |(_, c, _)| format!(" (cycle {c})"));
             root.draw(&Text::new(

@@ -5,7 +5,7 @@
 //! by the tasks of a cluster array, gets one report.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde_json::json;
 
@@ -29,24 +29,22 @@ pub fn write_report(out: &Path) -> Result<(), String> {
             Some((rec, panels))
         })
         .collect();
-    let pending: Vec<(LayerCase, String, String)> = LayerCase::ALL
+    let pending: Vec<Pending> = LayerCase::ALL
         .iter()
         .filter(|c| !cases.iter().any(|(r, _)| r.case == **c))
-        .map(|&c| {
-            let dir = CaseDir::new(out, c);
-            let (state, line) = match (dir.checkpoint().is_file(), dir.progress()) {
-                (true, Some((cycle, end))) => {
-                    let state = format!("in progress, cycle {cycle} of {end}");
-                    let line = format!("{c} ({state}: {})", dir.checkpoint().display());
-                    (state, line)
-                }
-                (true, None) => (
-                    "in progress".to_string(),
-                    format!("{c} (in progress: {})", dir.checkpoint().display()),
-                ),
-                (false, _) => ("not started".to_string(), format!("{c} (not started)")),
+        .map(|&case| {
+            let dir = CaseDir::new(out, case);
+            let checkpoint = dir.checkpoint().is_file().then(|| dir.checkpoint());
+            let state = match (&checkpoint, dir.progress()) {
+                (Some(_), Some((cycle, end))) => format!("in progress, cycle {cycle} of {end}"),
+                (Some(_), None) => "in progress".to_string(),
+                (None, _) => "not started".to_string(),
             };
-            (c, state, line)
+            Pending {
+                case,
+                state,
+                checkpoint,
+            }
         })
         .collect();
     let totals: Vec<(LayerCase, Result<[i64; 3], String>)> = cases
@@ -59,21 +57,24 @@ pub fn write_report(out: &Path) -> Result<(), String> {
             )
         })
         .collect();
-    let lines: Vec<String> = pending.iter().map(|(_, _, l)| l.clone()).collect();
-    let states: Vec<(LayerCase, String)> = pending
-        .into_iter()
-        .map(|(c, state, _)| (c, state))
-        .collect();
-    write_atomic(&out.join("report.md"), &markdown(&cases, &totals, &lines))
+    write_atomic(&out.join("report.md"), &markdown(&cases, &totals, &pending))
         .map_err(|e| e.to_string())?;
     write_atomic(
         &out.join("manifest.json"),
         &serde_json::to_string_pretty(&manifest(&cases)).map_err(|e| e.to_string())?,
     )
     .map_err(|e| e.to_string())?;
-    montage::write(&out.join("montage.png"), &cases, &states)?;
+    montage::write(&out.join("montage.png"), &cases, &pending)?;
     let records: Vec<&CaseRecord> = cases.iter().map(|(r, _)| r).collect();
     settling::write(&out.join("settling.png"), &records)
+}
+
+/// A case not done: what it is at ("in progress, cycle 129 of 304", "not started") and its
+/// checkpoint, if it has one.
+pub(super) struct Pending {
+    pub case: LayerCase,
+    pub state: String,
+    pub checkpoint: Option<PathBuf>,
 }
 
 /// report.md: what the pattern runs measure and how, the table of the cases, the correlations,
@@ -81,7 +82,7 @@ pub fn write_report(out: &Path) -> Result<(), String> {
 fn markdown(
     cases: &[(CaseRecord, Option<Panels>)],
     totals: &[(LayerCase, Result<[i64; 3], String>)],
-    pending: &[String],
+    pending: &[Pending],
 ) -> String {
     let mut s = String::from(
         "# The 1998 layer: Bizon et al., PRL 80, 57 (1998), Fig. 1\n\n\
@@ -103,7 +104,14 @@ fn markdown(
     s.push_str(&collision_rates(cases, totals));
     s.push_str(&settling_lines(cases));
     if !pending.is_empty() {
-        let _ = writeln!(s, "\nNot done yet: {}.", pending.join(", "));
+        let lines: Vec<String> = pending
+            .iter()
+            .map(|p| match &p.checkpoint {
+                Some(path) => format!("{} ({}: {})", p.case, p.state, path.display()),
+                None => format!("{} ({})", p.case, p.state),
+            })
+            .collect();
+        let _ = writeln!(s, "\nNot done yet: {}.", lines.join(", "));
     }
     s.push_str(
         "\n`montage.png` shows each case's smoothed surface at its clearest phase (case cd: two \
