@@ -341,15 +341,28 @@ impl Observer for TrajectoryExport {
     }
 
     /// Resume: the small arrays from the checkpoint, the temporary files cut back to the same
-    /// frames (a run killed after the checkpoint may have written more).
+    /// frames (a run killed after the checkpoint may have written more). A run continued past
+    /// the end of a finished export, with a window that starts where it ended or later, writes
+    /// a new export of its own (a settled case continued to look at later cycles).
     fn load(&mut self, _name: &str, state: &toml::Value) -> Result<(), String> {
         let small: Small = state.clone().try_into().map_err(|e| format!("{e}"))?;
+        // Every sample of the old window (its endpoint is the state at the checkpoint, taken
+        // by `end` when the run stops there).
+        let finished = small.time.len() as u64 >= small.cycles * u64::from(self.phases);
+        if finished && self.first_cycle >= small.first_cycle + small.cycles {
+            return Ok(());
+        }
         if (small.first_cycle, small.cycles) != (self.first_cycle, self.cycles) {
+            let end = small.first_cycle + small.cycles;
+            let or_later = if finished {
+                format!(", or with a window that starts at cycle {end} or later")
+            } else {
+                String::new()
+            };
             return Err(format!(
-                "its trajectory export covers cycles {} to {}, this run's would cover {} to {}: \
-                 resume to the original end, or without --npz",
+                "its trajectory export covers cycles {} to {end}, this run's would cover {} to \
+                 {}: resume to the original end, or without --npz{or_later}",
                 small.first_cycle,
-                small.first_cycle + small.cycles,
                 self.first_cycle,
                 self.first_cycle + self.cycles
             ));

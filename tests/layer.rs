@@ -290,4 +290,63 @@ mod export {
         assert_eq!(rest.summary.patterns, done.summary.patterns);
         let _ = std::fs::remove_dir_all(&d);
     }
+
+    /// A finished run continued past the end of its export, with a window that starts where
+    /// the old one ended, writes a new export: the states a straight run to the new end has in
+    /// the same window. A window that would overlap the finished one is refused, saying so.
+    #[test]
+    fn a_finished_run_continued_writes_a_new_window() {
+        let base = reduced(300);
+        let s = setup("layer", &sets(&base, &[]));
+        let d = dir("continued");
+        let window = |path: &std::path::Path| {
+            Some(TrajectoryPlan {
+                path: path.to_path_buf(),
+                cycles: 2,
+            })
+        };
+        let straight = d.join("straight.npz");
+        let plan = RunPlan {
+            trajectory: window(&straight),
+            ..RunPlan::new(s.clone(), RunLength::Cycles(5))
+        };
+        assert!(execute(plan, &mut []).unwrap().trajectory_written);
+
+        let ckpt = d.join("c.toml");
+        let first = RunPlan {
+            trajectory: window(&d.join("first.npz")),
+            checkpoint: Some(Checkpointing {
+                path: ckpt.clone(),
+                every: 1,
+            }),
+            ..RunPlan::new(s.clone(), RunLength::Cycles(3))
+        };
+        assert!(execute(first, &mut []).unwrap().trajectory_written);
+        let continued = |cycles: u64, npz_cycles: u64, path: &std::path::Path| {
+            let (s2, start, length) = plan::resume(&ckpt, Some(cycles), None, 0.0).unwrap();
+            let plan = RunPlan {
+                start,
+                trajectory: Some(TrajectoryPlan {
+                    path: path.to_path_buf(),
+                    cycles: npz_cycles,
+                }),
+                ..RunPlan::new(s2, length)
+            };
+            execute(plan, &mut [])
+        };
+        let later = d.join("later.npz");
+        let run = continued(5, 2, &later).unwrap();
+        assert!(run.trajectory_written, "{:?}", run.summary.error);
+        assert_eq!(
+            trajectory::read(&later).unwrap(),
+            trajectory::read(&straight).unwrap()
+        );
+        let overlapping = continued(5, 3, &d.join("overlap.npz"));
+        let message = match overlapping {
+            Err(e) => e.to_string(),
+            Ok(done) => format!("{:?}", done.summary.error),
+        };
+        assert!(message.contains("starts at cycle 3 or later"), "{message}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }
