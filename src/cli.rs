@@ -92,7 +92,8 @@ pub struct OutputArgs {
     pub checkpoint: Option<PathBuf>,
     /// Layer: write the benchmark's trajectory (NPZ, 32 phases per cycle) of the run's last
     /// cycles here (a resumed run continues it when given the same path; a finished run
-    /// continued to a later end writes a new one if its window starts after the old one).
+    /// continued to a later end writes a new one if its window starts where the old one
+    /// ended or later).
     #[arg(long, value_name = "PATH.npz")]
     pub npz: Option<PathBuf>,
     /// Cycles of the trajectory export (default: the panel's, 4 or 8; else 4).
